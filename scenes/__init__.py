@@ -1,0 +1,1 @@
+"""World -> scene layer: world model, generators, scanned worlds, MJCF scenes and distance fields."""

@@ -1,0 +1,237 @@
+"""Distance fields on a regular grid: the ESDF and the geodesic (travel-time) field.
+
+Both follow the paper's code (ethz-asl/rmp_dl): a 0.1 m grid, ``skfmm.travel_time`` with speed 1 in
+free space and 0 inside (optionally inflated) obstacles, a goal zero contour of 0.2 m radius, first
+order. Grid cell ``[i, j, k]`` has its centre at ``origin_m + (i, j, k) * voxel_m`` (world frame).
+
+The geodesic field is privileged: it uses the full map and serves only the expert and training.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import skfmm
+from scipy import ndimage
+
+from scenes.geometry import quat_to_mat, sdf_primitive
+from scenes.world import Box, World
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    voxel_m: float = 0.1            # rmp_dl geodesic/ESDF voxel size
+    goal_radius_m: float = 0.2      # zero contour of the FMM around the goal
+    inflation_m: float = 0.0        # obstacles grown by this much for the geodesic field
+    fmm_order: int = 1              # first-order FMM, as rmp_dl
+    analytic_band_m: float = 1.0    # exact primitive SDF within this band; EDT beyond
+
+
+DEFAULT_FIELD = FieldConfig()
+
+
+@dataclass(frozen=True, eq=False)
+class Grid:
+    """A regular grid: ``origin_m`` (3,) centre of cell 0, ``voxel_m``, ``shape`` (3,)."""
+
+    origin_m: np.ndarray
+    voxel_m: float
+    shape: tuple[int, int, int]
+
+    @staticmethod
+    def covering(lo_m, hi_m, voxel_m: float) -> Grid:
+        lo, hi = np.asarray(lo_m, float), np.asarray(hi_m, float)
+        shape = tuple(int(s) for s in np.ceil((hi - lo) / voxel_m).astype(int) + 1)
+        return Grid(lo, voxel_m, shape)
+
+    def centers(self) -> np.ndarray:
+        """Cell centres (nx, ny, nz, 3) in metres."""
+        axes = [self.origin_m[a] + self.voxel_m * np.arange(self.shape[a]) for a in range(3)]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
+    def to_index(self, points_m: np.ndarray) -> np.ndarray:
+        """Continuous cell coordinates (N, 3) of world points (N, 3)."""
+        return (np.atleast_2d(points_m) - self.origin_m) / self.voxel_m
+
+
+def trilinear(values: np.ndarray, grid: Grid, points_m: np.ndarray) -> np.ndarray:
+    """Trilinearly interpolate ``values`` (nx, ny, nz, ...) at points (N, 3); clamps to the grid."""
+    idx = grid.to_index(points_m)
+    hi = np.asarray(grid.shape) - 1
+    idx = np.clip(idx, 0, hi)
+    i0 = np.minimum(np.floor(idx).astype(int), np.maximum(hi - 1, 0))
+    t = idx - i0
+    out = 0.0
+    for corner in range(8):
+        bits = np.array([(corner >> a) & 1 for a in range(3)])
+        w = np.prod(np.where(bits, t, 1 - t), axis=-1)
+        ijk = np.minimum(i0 + bits, hi)
+        v = values[ijk[:, 0], ijk[:, 1], ijk[:, 2]]
+        out = out + (w.reshape(w.shape + (1,) * (v.ndim - 1)) * v)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Esdf:
+    """Euclidean signed distance (m) on ``grid``: positive in free space, negative inside."""
+
+    grid: Grid
+    distance_m: np.ndarray
+
+    def __call__(self, points_m: np.ndarray) -> np.ndarray:
+        """Signed distance (N,) at world points (N, 3), trilinear."""
+        return trilinear(self.distance_m, self.grid, points_m)
+
+    def free_mask(self, margin_m: float = 0.0) -> np.ndarray:
+        return self.distance_m > margin_m
+
+
+def field_grid(world: World, voxel_m: float) -> Grid:
+    return Grid.covering(world.bounds_min_m, world.bounds_max_m, voxel_m)
+
+
+def _edt_signed(occupied: np.ndarray, voxel_m: float) -> np.ndarray:
+    """Signed EDT (m) of a boolean grid: + outside, - inside, measured between cell centres."""
+    outside = ndimage.distance_transform_edt(~occupied, sampling=voxel_m)
+    inside = ndimage.distance_transform_edt(occupied, sampling=voxel_m)
+    return np.where(occupied, -inside + 0.5 * voxel_m, outside - 0.5 * voxel_m)
+
+
+def _primitive_window(p, grid: Grid, band_m: float) -> tuple[slice, ...]:
+    """Index window of the grid around a primitive's world AABB, grown by ``band_m``."""
+    if isinstance(p, Box):
+        half = np.abs(quat_to_mat(p.quat_wxyz)) @ (0.5 * np.asarray(p.size_m))
+    else:
+        half = np.full(3, p.radius_m)
+    reach = half + band_m
+    lo = np.floor(grid.to_index(np.asarray(p.center_m) - reach)[0]).astype(int)
+    hi = np.ceil(grid.to_index(np.asarray(p.center_m) + reach)[0]).astype(int) + 1
+    lo = np.clip(lo, 0, grid.shape)
+    hi = np.clip(hi, 0, grid.shape)
+    return tuple(slice(a, b) for a, b in zip(lo, hi, strict=True))
+
+
+def _primitive_esdf(world: World, grid: Grid, band_m: float) -> np.ndarray:
+    """Exact SDF to the primitives within ``band_m``, EDT-based beyond."""
+    centers = grid.centers()
+    occupied = np.zeros(grid.shape, bool)
+    exact = np.full(grid.shape, np.inf)
+    for p in world.primitives:
+        win = _primitive_window(p, grid, band_m)
+        pts = centers[win]
+        d = sdf_primitive(pts.reshape(-1, 3), p).reshape(pts.shape[:3])
+        exact[win] = np.minimum(exact[win], d)
+        occupied[win] |= d < 0
+    far = _edt_signed(occupied, grid.voxel_m)
+    return np.where(np.abs(exact) <= band_m, exact, far)
+
+
+def _occupancy_esdf(world: World, grid: Grid) -> np.ndarray:
+    """Signed distance from the scan occupancy (unobserved counts as occupied), sampled onto ``grid``."""
+    occ = world.occupancy
+    native = Grid(np.asarray(occ.origin_m, float), occ.voxel_m, occ.occupied.shape)
+    # Pad with occupied cells so the map's border (unknown beyond) is an obstacle.
+    padded = np.pad(occ.occupied, 1, constant_values=True)
+    sd = _edt_signed(padded, occ.voxel_m)[1:-1, 1:-1, 1:-1]
+    return trilinear(sd, native, grid.centers().reshape(-1, 3)).reshape(grid.shape)
+
+
+def compute_esdf(world: World, cfg: FieldConfig = DEFAULT_FIELD) -> Esdf:
+    """ESDF (m) of a world on a ``cfg.voxel_m`` grid over its bounds.
+
+    Primitives use their analytic signed distance; scans use the EDT of their occupancy grid, so
+    unobserved space is never free. Space outside the bounds is treated as occupied.
+    """
+    grid = field_grid(world, cfg.voxel_m)
+    dist = np.full(grid.shape, np.inf)
+    if world.primitives:
+        dist = np.minimum(dist, _primitive_esdf(world, grid, cfg.analytic_band_m))
+    if world.occupancy is not None:
+        dist = np.minimum(dist, _occupancy_esdf(world, grid))
+    if not np.isfinite(dist).any():
+        dist = _bounds_distance(grid)
+    return Esdf(grid, np.minimum(dist, _bounds_distance(grid)))
+
+
+def _bounds_distance(grid: Grid) -> np.ndarray:
+    """Distance (m) of each cell centre to the grid's outer boundary (walls of an empty box)."""
+    c = grid.centers()
+    lo = grid.origin_m
+    hi = grid.origin_m + grid.voxel_m * (np.asarray(grid.shape) - 1)
+    return np.minimum((c - lo).min(axis=-1), (hi - c).min(axis=-1))
+
+
+@dataclass(frozen=True, eq=False)
+class GeodesicField:
+    """Travel time (= geodesic distance, m) to ``goal_m`` through free space, and its direction.
+
+    ``distance_m`` is ``inf`` in obstacles and in free space the goal cannot be reached from.
+    ``direction`` (nx, ny, nz, 3) is the unit negative gradient (zero where undefined).
+    """
+
+    grid: Grid
+    goal_m: np.ndarray
+    distance_m: np.ndarray
+    direction: np.ndarray
+
+    @property
+    def reachable(self) -> np.ndarray:
+        return np.isfinite(self.distance_m)
+
+    def distance(self, points_m: np.ndarray) -> np.ndarray:
+        """Geodesic distance (N,) at world points, trilinear; inf if any corner is unreachable."""
+        return trilinear(self.distance_m, self.grid, points_m)
+
+    def direction_at(self, points_m: np.ndarray) -> np.ndarray:
+        """Unit geodesic direction (N, 3) at world points (trilinear, renormalised)."""
+        d = trilinear(self.direction, self.grid, points_m)
+        n = np.linalg.norm(d, axis=-1, keepdims=True)
+        return np.divide(d, n, out=np.zeros_like(d), where=n > 1e-9)
+
+
+def _one_sided_gradient(t: np.ndarray, valid: np.ndarray, voxel_m: float) -> np.ndarray:
+    """Gradient (nx, ny, nz, 3) of ``t`` using only valid neighbours (central where both exist)."""
+    grad = np.zeros(t.shape + (3,))
+    for a in range(3):
+        fwd = np.full(t.shape, np.nan)
+        bwd = np.full(t.shape, np.nan)
+        sl_lo = [slice(None)] * 3
+        sl_hi = [slice(None)] * 3
+        sl_lo[a], sl_hi[a] = slice(0, -1), slice(1, None)
+        both = valid[tuple(sl_lo)] & valid[tuple(sl_hi)]
+        with np.errstate(invalid="ignore"):
+            diff = np.where(both, t[tuple(sl_hi)] - t[tuple(sl_lo)], np.nan) / voxel_m
+        fwd[tuple(sl_lo)] = diff
+        bwd[tuple(sl_hi)] = diff
+        g = np.where(np.isnan(fwd), bwd, np.where(np.isnan(bwd), fwd, 0.5 * (fwd + bwd)))
+        grad[..., a] = np.nan_to_num(g)
+    return grad
+
+
+def compute_geodesic(esdf: Esdf, goal_m, cfg: FieldConfig = DEFAULT_FIELD) -> GeodesicField:
+    """Geodesic field to ``goal_m`` (3,) with ``skfmm.travel_time`` (speed 1 free, 0 obstacles)."""
+    grid = esdf.grid
+    goal = np.asarray(goal_m, dtype=float)
+    obstacle = esdf.distance_m <= cfg.inflation_m
+    phi = np.linalg.norm(grid.centers() - goal, axis=-1) - cfg.goal_radius_m
+    if not (phi < 0).any():  # the goal contour must cover at least one cell
+        phi[tuple(np.clip(np.round(grid.to_index(goal)[0]).astype(int), 0, np.asarray(grid.shape) - 1))] = -1
+    phi = np.ma.MaskedArray(phi, mask=obstacle)
+    speed = np.ones(grid.shape)
+    if (~obstacle & (phi.data < 0)).any():
+        tt = skfmm.travel_time(phi, speed, dx=grid.voxel_m, order=cfg.fmm_order)
+        t = np.ma.filled(tt.astype(float), np.inf)
+    else:  # goal inside an obstacle: nothing is reachable
+        t = np.full(grid.shape, np.inf)
+    t = np.where(obstacle, np.inf, np.maximum(t, 0.0))
+    grad = _one_sided_gradient(t, np.isfinite(t), grid.voxel_m)
+    norm = np.linalg.norm(grad, axis=-1, keepdims=True)
+    direction = np.divide(-grad, norm, out=np.zeros_like(grad), where=norm > 1e-9)
+    return GeodesicField(grid, goal, t, direction)
+
+
+def reachable_fraction(esdf: Esdf, geo: GeodesicField) -> float:
+    """Fraction of free cells (ESDF > 0) from which the goal is reachable."""
+    free = esdf.distance_m > 0
+    return float((geo.reachable & free).sum() / max(free.sum(), 1))
