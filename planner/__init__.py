@@ -1,0 +1,1 @@
+"""Planners: RMP core, policies, learned networks at inference, registry."""

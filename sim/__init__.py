@@ -1,0 +1,1 @@
+"""Sensor -> vehicle -> closed loop -> log -> evaluation layer."""

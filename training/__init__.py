@@ -1,0 +1,1 @@
+"""Training: datasets from geodesic fields, FFN training, DAgger for the RNN, export."""
