@@ -1,0 +1,121 @@
+"""The closed loop: sense -> plan -> act -> log, one episode.
+
+Success, collision and timeout follow the paper's code (ethz-asl/rmp_dl): success within 0.30 m of
+the goal, failure on collision, timeout after 1000 planner steps of 0.04 s.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.base import Observation, Planner
+from scenes.fields import GeodesicField
+from scenes.scene import Scene
+from sim.log import EpisodeLogger
+from sim.sensor import RaySensor
+from sim.vehicles.base import Vehicle, VehicleState
+
+
+class Outcome(enum.StrEnum):
+    SUCCESS = "success"
+    COLLISION = "collision"
+    TIMEOUT = "timeout"
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    max_steps: int = 1000            # rmp_dl: 1000 planner steps
+    goal_tolerance_m: float = 0.30   # rmp_dl: success radius
+    log_rays_every: int = 1          # decimation of the heavy /rays topic
+    log_trajectory_every: int = 5
+
+
+@dataclass(frozen=True, eq=False)
+class EpisodeResult:
+    """One episode: ``positions_m`` (T+1, 3) world frame, ``query_s`` (T,) planner wall times."""
+
+    outcome: Outcome
+    steps: int
+    sim_time_s: float
+    path_length_m: float
+    min_clearance_m: float
+    positions_m: np.ndarray
+    query_s: np.ndarray
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def query_ms_mean(self) -> float:
+        return float(1e3 * self.query_s.mean()) if len(self.query_s) else float("nan")
+
+    @property
+    def query_ms_p95(self) -> float:
+        return float(1e3 * np.percentile(self.query_s, 95)) if len(self.query_s) else float("nan")
+
+
+def _observe(sensor: RaySensor, state: VehicleState, rng) -> Observation:
+    reading = sensor.read(state.position_m, rng=rng)
+    return Observation(position_m=state.position_m, velocity_mps=state.velocity_mps,
+                       ray_dirs=reading.dirs, ray_distance_m=reading.distance_m,
+                       max_range_m=sensor.cfg.max_range_m, time_s=state.time_s)
+
+
+def _log_step(logger: EpisodeLogger, k: int, cfg: EpisodeConfig, obs: Observation, plan, state,
+              path: list, metrics: dict) -> None:
+    t = state.time_s
+    logger.log_state(t, state.position_m, state.quat_wxyz)
+    if k % cfg.log_rays_every == 0:
+        logger.log_rays(t, obs.position_m, obs.ray_dirs, obs.ray_distance_m, obs.max_range_m)
+    terms = [(term.name, term.accel_mps2) for term in plan.terms] + [("resolved", plan.accel_mps2)]
+    logger.log_rmp(t, obs.position_m, terms)
+    if "direction_probs" in plan.extras:
+        logger.log_direction_distribution(t, obs.position_m, plan.extras["directions"],
+                                          plan.extras["direction_probs"])
+    if "lstm_influence" in plan.extras:
+        logger.log_scalar("/planner/lstm_influence", t, float(plan.extras["lstm_influence"]))
+    if k % cfg.log_trajectory_every == 0:
+        logger.log_trajectory(t, np.asarray(path))
+    logger.log_metrics(t, metrics)
+
+
+def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySensor, start_m, goal_m,
+                cfg: EpisodeConfig = EpisodeConfig(), rng: np.random.Generator | None = None,
+                logger: EpisodeLogger | None = None, geodesic: GeodesicField | None = None) -> EpisodeResult:
+    """Fly one episode from ``start_m`` to ``goal_m`` (3,) m and report what happened."""
+    goal = np.asarray(goal_m, float)
+    state = vehicle.reset(np.asarray(start_m, float))
+    planner.reset(scene, goal, geodesic=geodesic)
+    path, query, clearances = [state.position_m.copy()], [], []
+    outcome, influence = Outcome.TIMEOUT, []
+    for k in range(cfg.max_steps):
+        obs = _observe(sensor, state, rng)
+        plan = planner.step(obs)
+        state = vehicle.step(plan.accel_mps2)
+        path.append(state.position_m.copy())
+        query.append(plan.query_s)
+        clearances.append(float(scene.esdf(state.position_m[None])[0]))
+        if "lstm_influence" in plan.extras:
+            influence.append(float(plan.extras["lstm_influence"]))
+        if state.collided:
+            outcome = Outcome.COLLISION
+        elif np.linalg.norm(state.position_m - goal) < cfg.goal_tolerance_m:
+            outcome = Outcome.SUCCESS
+        done = outcome is not Outcome.TIMEOUT
+        if logger is not None:
+            metrics = {"step": k, "query_time_ms": 1e3 * plan.query_s, "clearance_m": clearances[-1],
+                       "speed_mps": float(np.linalg.norm(state.velocity_mps)),
+                       "goal_distance_m": float(np.linalg.norm(state.position_m - goal)),
+                       "outcome": outcome.value if done or k == cfg.max_steps - 1 else "running"}
+            _log_step(logger, k, cfg, obs, plan, state, path, metrics)
+        if done:
+            break
+    positions = np.asarray(path)
+    if logger is not None:
+        logger.log_trajectory(state.time_s, positions)
+    return EpisodeResult(outcome=outcome, steps=len(query), sim_time_s=float(state.time_s),
+                         path_length_m=float(np.linalg.norm(np.diff(positions, axis=0), axis=1).sum()),
+                         min_clearance_m=float(min(clearances)) if clearances else float("nan"),
+                         positions_m=positions, query_s=np.asarray(query),
+                         extras={"lstm_influence": np.asarray(influence)} if influence else {})
