@@ -1,0 +1,113 @@
+"""Reactive RMP planners: raycasting obstacle avoidance + a (guided) goal policy.
+
+``RmpPlanner`` is the one planner class: the baseline (Pantic et al. ICRA 2023) uses a straight
+line to the goal, the expert (Meijer et al.) the privileged geodesic direction, and the learned
+planners (``planner.learned``) a network's direction, all through a ``DirectionSource``. Per step:
+``accel = (A_obs + I)⁺ (Σ A_i f_i + f_goal)`` (rmp_dl: avoidance and goal RMPs summed).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planner.base import Observation, PlanStep, PolicyTerm
+from planner.policies import (
+    DEFAULT_GOAL,
+    DEFAULT_OBSTACLE,
+    EXPERT_OBSTACLE,
+    IDENTITY3,
+    DirectionSource,
+    GeodesicDirection,
+    GoalConfig,
+    ObstacleConfig,
+    StraightLineDirection,
+    goal_policy,
+    obstacle_policy_of,
+)
+from planner.registry import register
+from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_eig
+
+if TYPE_CHECKING:
+    from scenes.fields import GeodesicField
+    from scenes.scene import Scene
+
+GOAL_MATCH_TOL_M = 1e-6  # a passed geodesic field must have been computed for this goal
+
+
+class RmpPlanner:
+    """Obstacle RMP (rays) + goal RMP whose direction comes from ``direction_source``."""
+
+    def __init__(self, name: str, direction_source: DirectionSource,
+                 obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
+                 rmp: RmpConfig = DEFAULT_RMP) -> None:
+        self.name = name
+        self.direction_source = direction_source
+        self.obstacle_cfg = obstacle
+        self.goal_cfg = goal
+        self.rmp_cfg = rmp
+        self._goal_m: np.ndarray | None = None
+
+    def reset(self, scene: Scene | None, goal_m, geodesic: GeodesicField | None = None) -> None:
+        """Start an episode towards ``goal_m`` (3,); the geodesic is used/computed only if needed."""
+        goal = np.asarray(goal_m, dtype=np.float64)
+        if goal.shape != (3,) or not np.isfinite(goal).all():
+            raise ValueError(f"{self.name}: goal_m must be a finite (3,) vector, got {goal_m!r}")
+        if self.direction_source.needs_geodesic:
+            geodesic = self._geodesic_for(scene, goal, geodesic)
+        else:
+            geodesic = None
+        self.direction_source.reset(scene, goal, geodesic)
+        self._goal_m = goal
+
+    def _geodesic_for(self, scene, goal: np.ndarray, geodesic):
+        if geodesic is None:
+            if scene is None:
+                raise ValueError(f"{self.name}: needs a scene or a precomputed geodesic field")
+            return scene.geodesic(goal)
+        if np.linalg.norm(np.asarray(geodesic.goal_m) - goal) > GOAL_MATCH_TOL_M:
+            raise ValueError(f"{self.name}: geodesic field is for goal {geodesic.goal_m}, not {goal}")
+        return geodesic
+
+    def step(self, obs: Observation) -> PlanStep:
+        """One control tick: commanded acceleration (3,) m/s² and its terms; times itself."""
+        t0 = time.perf_counter()
+        if self._goal_m is None:
+            raise RuntimeError(f"{self.name}: call reset() before step()")
+        ob = obstacle_policy_of(obs, self.obstacle_cfg)
+        y, extras = self.direction_source.direction(obs, self._goal_m)
+        f_goal, A_goal = goal_policy(obs.position_m, obs.velocity_mps, self._goal_m, self.goal_cfg, y)
+        accel_obs, accel = self._resolve(ob.Af, ob.A, f_goal, A_goal)
+        terms = (PolicyTerm("obstacle", accel_obs, ob.A, accel_obs),
+                 PolicyTerm("goal", f_goal, A_goal, f_goal))  # A_goal = I: resolves to f_goal
+        return PlanStep(accel, terms, time.perf_counter() - t0, extras)
+
+    def _resolve(self, Af_obs: np.ndarray, A_obs: np.ndarray, f_goal: np.ndarray,
+                 A_goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(obstacle-alone acceleration A_obs⁺ Af_obs, combined (A_obs + A_goal)⁺ (Af_obs + A_goal f_goal)).
+
+        With A_goal = I (``IDENTITY3``), A_obs + I has A_obs's eigenvectors and eigenvalues λ + 1,
+        so one eigh serves both (saves ~15 µs per tick); otherwise two generic resolves.
+        """
+        if A_goal is IDENTITY3:
+            lam, vec = np.linalg.eigh(A_obs)
+            return (resolve_eig(Af_obs, lam, vec, self.rmp_cfg),
+                    resolve_eig(Af_obs + f_goal, lam + 1.0, vec, self.rmp_cfg))
+        return (resolve(Af_obs, A_obs, self.rmp_cfg),
+                resolve(Af_obs + A_goal @ f_goal, A_obs + A_goal, self.rmp_cfg))
+
+
+@register("baseline")
+def baseline_planner(obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
+                     rmp: RmpConfig = DEFAULT_RMP) -> RmpPlanner:
+    """Pantic et al. 2023: raycasting avoidance + straight-line goal attractor."""
+    return RmpPlanner("baseline", StraightLineDirection(), obstacle, goal, rmp)
+
+
+@register("expert")
+def expert_planner(obstacle: ObstacleConfig = EXPERT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
+                   rmp: RmpConfig = DEFAULT_RMP) -> RmpPlanner:
+    """Privileged expert: geodesic-guided goal policy + its own avoidance gains (rmp_dl)."""
+    return RmpPlanner("expert", GeodesicDirection(), obstacle, goal, rmp)

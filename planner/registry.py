@@ -1,0 +1,78 @@
+"""The one planner registry: name -> factory, with an availability hook (e.g. weights present).
+
+Planner modules register with ``@register(name, available=...)``; importing this module imports
+every module in ``PLANNER_MODULES`` (at the bottom), so ``PLANNERS`` is complete after
+``import planner.registry``. Learned planners are added by appending their module here.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from planner.base import Planner
+
+PlannerFactory = Callable[..., "Planner"]
+
+PLANNERS: dict[str, PlannerFactory] = {}
+AVAILABLE: dict[str, Callable[[], bool]] = {}  # name -> "can this planner run here?"
+BEST_ORDER = ("rnn", "ffn", "sffn", "baseline")  # best_available_planner ranking (paper results)
+PLANNER_MODULES = ("planner.reactive",)
+
+
+class UnknownPlannerError(KeyError, ValueError):
+    """An unknown planner name; ``str()`` is one line listing the registered names."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+def _always() -> bool:
+    return True
+
+
+def register(name: str,
+             available: Callable[[], bool] = _always) -> Callable[[PlannerFactory], PlannerFactory]:
+    """Decorator registering ``factory(**overrides) -> Planner`` under ``name``.
+
+    ``available()`` tells whether the planner can be built here (e.g. its weights file exists).
+    """
+    def deco(factory: PlannerFactory) -> PlannerFactory:
+        if name in PLANNERS and PLANNERS[name] is not factory:
+            raise ValueError(f"planner {name!r} is already registered by {PLANNERS[name].__module__}")
+        PLANNERS[name] = factory
+        AVAILABLE[name] = available
+        return factory
+    return deco
+
+
+def available_planners() -> tuple[str, ...]:
+    """Registered planner names, sorted."""
+    return tuple(sorted(PLANNERS))
+
+
+def is_available(name: str) -> bool:
+    """Whether ``name`` is registered and its availability hook says it can run."""
+    return name in PLANNERS and bool(AVAILABLE[name]())
+
+
+def make_planner(name: str, **overrides) -> Planner:
+    """Build planner ``name``; ``overrides`` go to its factory (e.g. ``obstacle=ObstacleConfig(...)``)."""
+    if name not in PLANNERS:
+        raise UnknownPlannerError(f"unknown planner {name!r}; available: {', '.join(available_planners())}")
+    return PLANNERS[name](**overrides)
+
+
+def best_available_planner(order: tuple[str, ...] = BEST_ORDER) -> str:
+    """Name of the best-ranked registered planner in ``order`` that is available."""
+    for name in order:
+        if is_available(name):
+            return name
+    raise LookupError(f"none of {', '.join(order)} is available; "
+                      f"registered: {', '.join(available_planners())}")
+
+
+for _module in PLANNER_MODULES:
+    importlib.import_module(_module)
