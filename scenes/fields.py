@@ -26,6 +26,9 @@ class FieldConfig:
     inflation_m: float = 0.0        # obstacles grown by this much for the geodesic field
     fmm_order: int = 1              # first-order FMM, as rmp_dl
     analytic_band_m: float = 1.0    # exact primitive SDF within this band; EDT beyond
+    # Geodesic nodes within this many voxels of a surface are blocked (a voxel the surface crosses is
+    # occupied), so surfaces thinner than a voxel -- mesh and scan shells -- stay watertight for the FMM.
+    surface_closure_vox: float = 0.5
 
 
 DEFAULT_FIELD = FieldConfig()
@@ -156,10 +159,12 @@ def compute_esdf(world: World, cfg: FieldConfig = DEFAULT_FIELD) -> Esdf:
 
 def _bounds_distance(grid: Grid) -> np.ndarray:
     """Distance (m) of each cell centre to the grid's outer boundary (walls of an empty box)."""
-    c = grid.centers()
-    lo = grid.origin_m
-    hi = grid.origin_m + grid.voxel_m * (np.asarray(grid.shape) - 1)
-    return np.minimum((c - lo).min(axis=-1), (hi - c).min(axis=-1))
+    out = np.full(grid.shape, np.inf)
+    for a in range(3):  # per axis on a broadcast 1-D array: no (nx, ny, nz, 3) temporary
+        x = grid.voxel_m * np.arange(grid.shape[a])
+        d = np.minimum(x, x[-1] - x).reshape([-1 if b == a else 1 for b in range(3)])
+        np.minimum(out, d, out=out)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -180,8 +185,12 @@ class GeodesicField:
         return np.isfinite(self.distance_m)
 
     def distance(self, points_m: np.ndarray) -> np.ndarray:
-        """Geodesic distance (N,) at world points, trilinear; inf if any corner is unreachable."""
-        return trilinear(self.distance_m, self.grid, points_m)
+        """Geodesic distance (N,) at world points, trilinear; inf if a corner of nonzero weight is
+        unreachable (never nan)."""
+        finite = self.reachable
+        d = trilinear(np.where(finite, self.distance_m, 0.0), self.grid, points_m)
+        ok = trilinear(finite.astype(np.float64), self.grid, points_m) > 1.0 - 1e-9
+        return np.where(ok, d, np.inf)
 
     def direction_at(self, points_m: np.ndarray) -> np.ndarray:
         """Unit geodesic direction (N, 3) at world points (trilinear, renormalised)."""
@@ -209,11 +218,16 @@ def _one_sided_gradient(t: np.ndarray, valid: np.ndarray, voxel_m: float) -> np.
     return grad
 
 
+def geodesic_blocked(esdf: Esdf, cfg: FieldConfig = DEFAULT_FIELD) -> np.ndarray:
+    """Nodes (nx, ny, nz) the FMM treats as obstacle: ESDF <= inflation + surface closure."""
+    return esdf.distance_m <= cfg.inflation_m + cfg.surface_closure_vox * esdf.grid.voxel_m
+
+
 def compute_geodesic(esdf: Esdf, goal_m, cfg: FieldConfig = DEFAULT_FIELD) -> GeodesicField:
     """Geodesic field to ``goal_m`` (3,) with ``skfmm.travel_time`` (speed 1 free, 0 obstacles)."""
     grid = esdf.grid
     goal = np.asarray(goal_m, dtype=float)
-    obstacle = esdf.distance_m <= cfg.inflation_m
+    obstacle = geodesic_blocked(esdf, cfg)
     phi = np.linalg.norm(grid.centers() - goal, axis=-1) - cfg.goal_radius_m
     if not (phi < 0).any():  # the goal contour must cover at least one cell
         phi[tuple(np.clip(np.round(grid.to_index(goal)[0]).astype(int), 0, np.asarray(grid.shape) - 1))] = -1
@@ -224,14 +238,18 @@ def compute_geodesic(esdf: Esdf, goal_m, cfg: FieldConfig = DEFAULT_FIELD) -> Ge
         t = np.ma.filled(tt.astype(float), np.inf)
     else:  # goal inside an obstacle: nothing is reachable
         t = np.full(grid.shape, np.inf)
-    t = np.where(obstacle, np.inf, np.maximum(t, 0.0))
+    # skfmm's travel time is unsigned (it grows again inside the goal contour): sign it so the
+    # direction keeps pointing at the goal inside the goal ball; the distance itself is clamped at 0.
+    t = np.where(obstacle, np.inf, np.where(phi.data < 0, -t, t))
     grad = _one_sided_gradient(t, np.isfinite(t), grid.voxel_m)
     norm = np.linalg.norm(grad, axis=-1, keepdims=True)
     direction = np.divide(-grad, norm, out=np.zeros_like(grad), where=norm > 1e-9)
-    return GeodesicField(grid, goal, t, direction)
+    return GeodesicField(grid, goal, np.maximum(t, 0.0), direction)
 
 
-def reachable_fraction(esdf: Esdf, geo: GeodesicField) -> float:
-    """Fraction of free cells (ESDF > 0) from which the goal is reachable."""
-    free = esdf.distance_m > 0
+def reachable_fraction(esdf: Esdf, geo: GeodesicField, cfg: FieldConfig = DEFAULT_FIELD) -> float:
+    """Fraction of free cells from which the goal is reachable. Free: ESDF beyond the surface-closure
+    layer (``cfg.surface_closure_vox`` voxels), i.e. not blocked by the surface itself; cells blocked
+    only by ``cfg.inflation_m`` still count as free (and unreachable)."""
+    free = esdf.distance_m > cfg.surface_closure_vox * esdf.grid.voxel_m
     return float((geo.reachable & free).sum() / max(free.sum(), 1))

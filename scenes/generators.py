@@ -110,5 +110,6 @@ def sphere_box(n: int, seed: int = 0, start_m=None, goal_m=None) -> World:
 
 
 def planes(n: int, seed: int = 0, start_m=None, goal_m=None) -> World:
-    """Plane world: 0.3 m thick boxes, other sides ~ |N(3.0, 2.0)| m, normal to a random axis."""
+    """Plane world: 0.3 m thick boxes, other sides ~ N(3.0, 2.0) m clipped at 0.05 m, normal to a
+    uniformly random axis."""
     return generate("planes", n, seed, start_m, goal_m)

@@ -121,9 +121,11 @@ def _mesh_in_world(model: mujoco.MjModel, data: mujoco.MjData, g: int) -> TriMes
 
 
 def _geom_bounds(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """Tight world-frame AABB (lo, hi) of all geoms, from their local AABBs (``geom_aabb``)."""
     lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
     for g in range(model.ngeom):
-        r = model.geom_rbound[g]
-        lo = np.minimum(lo, data.geom_xpos[g] - r)
-        hi = np.maximum(hi, data.geom_xpos[g] + r)
+        rot = data.geom_xmat[g].reshape(3, 3)
+        center = data.geom_xpos[g] + rot @ model.geom_aabb[g, :3]
+        half = np.abs(rot) @ model.geom_aabb[g, 3:]
+        lo, hi = np.minimum(lo, center - half), np.maximum(hi, center + half)
     return lo, hi

@@ -53,6 +53,8 @@ _ALIAS = re.compile(r"^(sb|pl)(\d+)$")
 def parse_world_spec(text: str) -> WorldSpec:
     """Parse a world spec string; raises ``WorldSpecError`` naming the accepted forms."""
     s = text.strip()
+    if not s:  # Path("") is the working directory: never take an empty spec for a scan folder
+        raise WorldSpecError(f"empty world spec; accepted forms: {', '.join(ACCEPTED_FORMS)}")
     if m := _GEN.match(s):
         n, seed = int(m.group(2)), int(m.group(3) or 0)
         return WorldSpec(m.group(1), f"{m.group(1)}:{n}:{seed}", n, seed)

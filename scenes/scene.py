@@ -11,6 +11,7 @@ import gzip
 import hashlib
 import json
 import os
+import shutil
 import time
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
@@ -59,13 +60,29 @@ def cache_root() -> Path:
     return Path(os.environ.get("SCENE_CACHE_DIR", _PKG_DIR.parent / ".cache" / "scenes"))
 
 
+_NOT_IN_BUILD = ("build.py", "show.py", "__main__.py")  # CLIs: they read scenes, never shape them
+
+
 def code_version() -> str:
-    """Hash of every source file of the ``scenes`` package."""
+    """Hash of every source file of the ``scenes`` package that takes part in building a scene."""
     h = hashlib.sha256()
-    for p in sorted(_PKG_DIR.rglob("*.py")):
+    for p in sorted(q for q in _PKG_DIR.rglob("*.py") if q.name not in _NOT_IN_BUILD):
         h.update(p.relative_to(_PKG_DIR).as_posix().encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:12]
+
+
+def source_fingerprint(spec: WorldSpec) -> str | None:
+    """What a path-based world was built from: a file's content hash, or a folder's file listing with
+    sizes and mtimes, so an edited mesh/MJCF/scan is rebuilt. None for generated and named worlds."""
+    if not spec.path:
+        return None
+    p = Path(spec.path)
+    if p.is_file():
+        return hashlib.sha256(p.read_bytes()).hexdigest()[:16]
+    listing = sorted((f.relative_to(p).as_posix(), f.stat().st_size, f.stat().st_mtime_ns)
+                     for f in p.rglob("*") if f.is_file())
+    return hashlib.sha256(json.dumps(listing).encode()).hexdigest()[:16]
 
 
 def _cache_key(spec: WorldSpec, params: dict) -> str:
@@ -85,7 +102,17 @@ def _save(path: Path, world: World, hulls: tuple[TriMesh, ...], esdf: Esdf, spec
     np.savez_compressed(tmp / "esdf.npz", origin_m=esdf.grid.origin_m, voxel_m=esdf.grid.voxel_m,
                         distance_m=esdf.distance_m.astype(np.float32))
     (tmp / "scene.xml").write_text(spec.to_xml())
-    tmp.rename(path)  # atomic publish: a killed build never leaves a half-written cache entry
+    try:
+        tmp.rename(path)  # atomic publish: a killed build never leaves a half-written cache entry
+    except OSError:
+        if not path.is_dir():
+            raise
+        shutil.rmtree(tmp)  # a concurrent build of the same scene published first: keep its entry
+
+
+def _as_stored(esdf: Esdf) -> Esdf:
+    """The ESDF rounded to the cache's float32, so a fresh build equals its later cached load."""
+    return Esdf(esdf.grid, esdf.distance_m.astype(np.float32).astype(np.float64))
 
 
 def _load(path: Path) -> tuple[World, tuple[TriMesh, ...], Esdf]:
@@ -124,7 +151,8 @@ def _mjcf_world(path: Path) -> World:
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as e:
-        raise ValueError(f"malformed MJCF {path}: {str(e).splitlines()[0]}") from e
+        detail = "; ".join(line.strip() for line in str(e).splitlines() if line.strip())
+        raise ValueError(f"malformed MJCF {path}: {detail}") from e
     return world_from_model(model, str(path))
 
 
@@ -159,14 +187,14 @@ def load_scene(world: str | WorldSpec, data_dir: str | None = None, keepout=None
     """
     spec = world if isinstance(world, WorldSpec) else parse_world_spec(world)
     keep = None if keepout is None else [list(map(float, p)) for p in keepout]
-    params = {"keepout": keep, "field": asdict(field_cfg)}
+    params = {"keepout": keep, "field": asdict(field_cfg), "source": source_fingerprint(spec)}
     path = cache_root() / f"{spec.name.replace('/', '_').replace(':', '_')[-60:]}-{_cache_key(spec, params)}"
     t0 = time.perf_counter()
     if use_cache and path.is_dir():
         w, hulls, esdf = _load(path)
         return Scene(spec, w, hulls, esdf, path, time.perf_counter() - t0, True, field_cfg)
     w, hulls = _build_world(spec, data_dir, keepout, progress)
-    esdf = compute_esdf(w, field_cfg)
+    esdf = _as_stored(compute_esdf(w, field_cfg))
     if use_cache and not path.is_dir():
         _save(path, w, hulls, esdf, build_spec(w, hulls))
     return Scene(spec, w, hulls, esdf, path if use_cache else None, time.perf_counter() - t0, False, field_cfg)
