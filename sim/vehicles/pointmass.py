@@ -1,0 +1,70 @@
+"""The paper's vehicle: a point mass integrated with the trapezoidal rule at the planner rate.
+
+Meijer et al. (and their code, ethz-asl/rmp_dl ``general_config.yml``: ``planner.dt: 0.04``)
+integrate the resolved RMP acceleration directly, so the planner and the "vehicle" share one state.
+The robot is a point there; ``robot_radius_m`` (default 0) inflates it for studies that want one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from scenes.scene import Scene
+from sim.vehicles.base import VehicleState, as_command, esdf_hits, segment_hits_scene, trapezoid_step
+
+_LEVEL_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class PointMassConfig:
+    dt_s: float = 0.04           # rmp_dl general_config.yml planner.dt (25 Hz)
+    robot_radius_m: float = 0.0  # the paper's point robot; >0 inflates the collision checks
+    n_ring_rays: int = 8         # offset rays around the segment when robot_radius_m > 0
+
+
+class PointMass:
+    """Point mass in ``scene``; ``model``/``data`` are the scene's own (no vehicle body).
+
+    Collision in a period: the segment ``x0 -> x1`` hits the scene (``segment_hits_scene``, rays
+    against ``RAY_GROUPS``, inflated by the radius) or the ESDF at ``x1`` is below the radius.
+    """
+
+    name = "pointmass"
+    body_id = -1
+
+    def __init__(self, scene: Scene, cfg: PointMassConfig = PointMassConfig()) -> None:
+        self.cfg = cfg
+        self.dt_s = cfg.dt_s
+        self.esdf = scene.esdf
+        self.model = scene.model
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, self.data)  # geom poses for mj_ray; the scene is static
+        self._x = np.zeros(3)
+        self._v = np.zeros(3)
+        self._a = np.zeros(3)
+        self._t = 0.0
+
+    def _state(self, collided: bool) -> VehicleState:
+        return VehicleState(time_s=self._t, position_m=self._x.copy(), velocity_mps=self._v.copy(),
+                            quat_wxyz=_LEVEL_WXYZ.copy(), angular_velocity_radps=np.zeros(3),
+                            collided=collided)
+
+    def reset(self, start_m: np.ndarray) -> VehicleState:
+        """At rest at ``start_m`` (3,) m; previous acceleration 0. Collided if the start is in collision."""
+        self._x = np.asarray(start_m, float).reshape(3).copy()
+        self._v, self._a, self._t = np.zeros(3), np.zeros(3), 0.0
+        return self._state(esdf_hits(self.esdf, self._x, self.cfg.robot_radius_m))
+
+    def step(self, accel_mps2: np.ndarray) -> VehicleState:
+        """One trapezoidal period under the commanded acceleration (3,) m/s^2, world frame."""
+        a1 = as_command(accel_mps2)
+        x0 = self._x
+        self._x, self._v = trapezoid_step(x0, self._v, self._a, a1, self.dt_s)
+        self._a = a1.copy()
+        self._t += self.dt_s
+        r = self.cfg.robot_radius_m
+        hit = segment_hits_scene(self.model, self.data, x0, self._x, r, -1, self.cfg.n_ring_rays)
+        return self._state(hit or esdf_hits(self.esdf, self._x, r))
