@@ -19,7 +19,7 @@ PlannerFactory = Callable[..., "Planner"]
 PLANNERS: dict[str, PlannerFactory] = {}
 AVAILABLE: dict[str, Callable[[], bool]] = {}  # name -> "can this planner run here?"
 BEST_ORDER = ("rnn", "ffn", "sffn", "baseline")  # best_available_planner ranking (paper results)
-PLANNER_MODULES = ("planner.reactive",)
+PLANNER_MODULES = ("planner.reactive", "planner.learned")
 
 
 class UnknownPlannerError(KeyError, ValueError):

@@ -70,9 +70,8 @@ def _log_step(logger: EpisodeLogger, k: int, cfg: EpisodeConfig, obs: Observatio
         logger.log_rays(t, obs.position_m, obs.ray_dirs, obs.ray_distance_m, obs.max_range_m)
     terms = [(term.name, term.accel_mps2) for term in plan.terms] + [("resolved", plan.accel_mps2)]
     logger.log_rmp(t, obs.position_m, terms)
-    if "direction_probs" in plan.extras:
-        logger.log_direction_distribution(t, obs.position_m, plan.extras["directions"],
-                                          plan.extras["direction_probs"])
+    if "network_probs" in plan.extras:  # a learned planner: its output directions are the ray directions
+        logger.log_direction_distribution(t, obs.position_m, obs.ray_dirs, plan.extras["network_probs"])
     if "lstm_influence" in plan.extras:
         logger.log_scalar("/planner/lstm_influence", t, float(plan.extras["lstm_influence"]))
     if k % cfg.log_trajectory_every == 0:

@@ -1,0 +1,43 @@
+"""The learned planners ``ffn``, ``sffn`` and ``rnn``: the RMP planner with a network's direction.
+
+Each is ``RmpPlanner(name, LearnedDirection(model))`` with the baseline's raycasting obstacle
+policy (Meijer et al.: the learned goal policy replaces only the goal direction). Weights ship in
+``planner/weights/<name>.pt`` (model cards beside them); ``$PLANNER_WEIGHTS_DIR`` overrides the
+folder, and ``make_planner(name, checkpoint=PATH)`` loads any checkpoint of the right type.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from planner.checkpoint import load_model
+from planner.networks import ARCHS, LearnedDirection
+from planner.policies import DEFAULT_GOAL, DEFAULT_OBSTACLE, GoalConfig, ObstacleConfig
+from planner.reactive import RmpPlanner
+from planner.registry import register
+from planner.rmp import DEFAULT_RMP, RmpConfig
+
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+
+
+def weights_path(name: str) -> Path:
+    """Where the shipped checkpoint of planner ``name`` lives."""
+    return Path(os.environ.get("PLANNER_WEIGHTS_DIR", WEIGHTS_DIR)) / f"{name}.pt"
+
+
+def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_k: int | None = None,
+                    obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
+                    rmp: RmpConfig = DEFAULT_RMP) -> RmpPlanner:
+    """Planner ``name`` from ``checkpoint`` (default: the shipped weights); raises CheckpointError."""
+    model, _ = load_model(checkpoint or weights_path(name), expect_arch=name)
+    return RmpPlanner(name, LearnedDirection(model, top_k), obstacle=obstacle, goal=goal, rmp=rmp)
+
+
+def _register(name: str) -> None:
+    register(name, available=lambda: weights_path(name).is_file())(
+        lambda **overrides: learned_planner(name, **overrides))
+
+
+for _name in ARCHS:
+    _register(_name)
