@@ -1,8 +1,8 @@
 """The one planner registry: name -> factory, with an availability hook (e.g. weights present).
 
-Planner modules register with ``@register(name, available=...)``; importing this module imports
-every module in ``PLANNER_MODULES`` (at the bottom), so ``PLANNERS`` is complete after
-``import planner.registry``. Learned planners are added by appending their module here.
+Planner modules register with ``@register(name, available=...)``; the first lookup
+(``make_planner``, ``available_planners``, ...) imports every module in ``PLANNER_MODULES``, so the
+registry is complete whenever it is asked. A new planner module is added by appending it there.
 """
 
 from __future__ import annotations
@@ -50,16 +50,19 @@ def register(name: str,
 
 def available_planners() -> tuple[str, ...]:
     """Registered planner names, sorted."""
+    _ensure_loaded()
     return tuple(sorted(PLANNERS))
 
 
 def is_available(name: str) -> bool:
     """Whether ``name`` is registered and its availability hook says it can run."""
+    _ensure_loaded()
     return name in PLANNERS and bool(AVAILABLE[name]())
 
 
 def make_planner(name: str, **overrides) -> Planner:
     """Build planner ``name``; ``overrides`` go to its factory (e.g. ``obstacle=ObstacleConfig(...)``)."""
+    _ensure_loaded()
     if name not in PLANNERS:
         raise UnknownPlannerError(f"unknown planner {name!r}; available: {', '.join(available_planners())}")
     return PLANNERS[name](**overrides)
@@ -74,5 +77,7 @@ def best_available_planner(order: tuple[str, ...] = BEST_ORDER) -> str:
                       f"registered: {', '.join(available_planners())}")
 
 
-for _module in PLANNER_MODULES:
-    importlib.import_module(_module)
+def _ensure_loaded() -> None:
+    """Import every planner module once, on first lookup (not at import: they import this module)."""
+    for module in PLANNER_MODULES:
+        importlib.import_module(module)

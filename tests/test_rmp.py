@@ -291,21 +291,22 @@ def test_registry_round_trip_and_unknown():
 
 
 def test_registry_register_and_best_available():
-    assert best_available_planner() == "baseline"
+    order = ("test_rnn", "test_ffn", "baseline")
+    assert best_available_planner(order) == "baseline"
 
-    @register("ffn", available=lambda: True)
+    @register("test_ffn", available=lambda: True)
     def _ffn(**kw):
         return make_planner("baseline", **kw)
 
-    @register("rnn", available=lambda: False)  # e.g. weights file missing
+    @register("test_rnn", available=lambda: False)  # e.g. weights file missing
     def _rnn(**kw):
         return make_planner("baseline", **kw)
 
     try:
-        assert best_available_planner() == "ffn"
-        assert {"ffn", "rnn"} <= set(available_planners())
+        assert best_available_planner(order) == "test_ffn"
+        assert {"test_ffn", "test_rnn", "ffn", "sffn", "rnn"} <= set(available_planners())
         with pytest.raises(ValueError, match="already registered"):
-            register("ffn")(lambda **kw: None)
+            register("test_ffn")(lambda **kw: None)
     finally:
-        for name in ("ffn", "rnn"):
+        for name in ("test_ffn", "test_rnn"):
             del PLANNERS[name], AVAILABLE[name]
