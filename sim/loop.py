@@ -55,25 +55,41 @@ class EpisodeResult:
         return float(1e3 * np.percentile(self.query_s, 95)) if len(self.query_s) else float("nan")
 
 
-def _observe(sensor: RaySensor, state: VehicleState, rng) -> Observation:
+def _planner_state(vehicle: Vehicle, state: VehicleState) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity (3,) the planner integrates from: a tracking vehicle's ``reference``
+    (the quadrotor tracks the trajectory the commands define; feeding it the lagging body state
+    instead makes the goal damping act on the wrong velocity and the reference diverges), else the
+    vehicle state (the point mass is its own reference)."""
+    ref = getattr(vehicle, "reference", None)
+    return (state.position_m, state.velocity_mps) if ref is None else ref
+
+
+def _scalar(x) -> float:
+    return float(np.asarray(x).reshape(-1)[0])
+
+
+def _observe(sensor: RaySensor, vehicle: Vehicle, state: VehicleState, rng) -> tuple[Observation, np.ndarray]:
+    """The planner's observation (rays cast from the body) and the rays' origin (3,)."""
     reading = sensor.read(state.position_m, rng=rng)
-    return Observation(position_m=state.position_m, velocity_mps=state.velocity_mps,
-                       ray_dirs=reading.dirs, ray_distance_m=reading.distance_m,
-                       max_range_m=sensor.cfg.max_range_m, time_s=state.time_s)
+    position, velocity = _planner_state(vehicle, state)
+    obs = Observation(position_m=position, velocity_mps=velocity,
+                      ray_dirs=reading.dirs, ray_distance_m=reading.distance_m,
+                      max_range_m=sensor.cfg.max_range_m, time_s=state.time_s)
+    return obs, reading.origin_m
 
 
-def _log_step(logger: EpisodeLogger, k: int, cfg: EpisodeConfig, obs: Observation, plan, state,
-              path: list, metrics: dict) -> None:
+def _log_step(logger: EpisodeLogger, k: int, cfg: EpisodeConfig, obs: Observation, ray_origin_m, plan,
+              state, path: list, metrics: dict) -> None:
     t = state.time_s
     logger.log_state(t, state.position_m, state.quat_wxyz)
     if k % cfg.log_rays_every == 0:
-        logger.log_rays(t, obs.position_m, obs.ray_dirs, obs.ray_distance_m, obs.max_range_m)
+        logger.log_rays(t, ray_origin_m, obs.ray_dirs, obs.ray_distance_m, obs.max_range_m)
     terms = [(term.name, term.accel_mps2) for term in plan.terms] + [("resolved", plan.accel_mps2)]
     logger.log_rmp(t, obs.position_m, terms)
     if "network_probs" in plan.extras:  # a learned planner: its output directions are the ray directions
         logger.log_direction_distribution(t, obs.position_m, obs.ray_dirs, plan.extras["network_probs"])
     if "lstm_influence" in plan.extras:
-        logger.log_scalar("/planner/lstm_influence", t, float(plan.extras["lstm_influence"]))
+        logger.log_scalar("/planner/lstm_influence", t, _scalar(plan.extras["lstm_influence"]))
     if k % cfg.log_trajectory_every == 0:
         logger.log_trajectory(t, np.asarray(path))
     logger.log_metrics(t, metrics)
@@ -89,14 +105,14 @@ def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySen
     path, query, clearances = [state.position_m.copy()], [], []
     outcome, influence = Outcome.TIMEOUT, []
     for k in range(cfg.max_steps):
-        obs = _observe(sensor, state, rng)
+        obs, ray_origin = _observe(sensor, vehicle, state, rng)
         plan = planner.step(obs)
         state = vehicle.step(plan.accel_mps2)
         path.append(state.position_m.copy())
         query.append(plan.query_s)
         clearances.append(float(scene.esdf(state.position_m[None])[0]))
         if "lstm_influence" in plan.extras:
-            influence.append(float(plan.extras["lstm_influence"]))
+            influence.append(_scalar(plan.extras["lstm_influence"]))
         if state.collided:
             outcome = Outcome.COLLISION
         elif np.linalg.norm(state.position_m - goal) < cfg.goal_tolerance_m:
@@ -107,7 +123,7 @@ def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySen
                        "speed_mps": float(np.linalg.norm(state.velocity_mps)),
                        "goal_distance_m": float(np.linalg.norm(state.position_m - goal)),
                        "outcome": outcome.value if done or k == cfg.max_steps - 1 else "running"}
-            _log_step(logger, k, cfg, obs, plan, state, path, metrics)
+            _log_step(logger, k, cfg, obs, ray_origin, plan, state, path, metrics)
         if done:
             break
     positions = np.asarray(path)
