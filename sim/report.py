@@ -1,0 +1,113 @@
+"""``python -m sim.report``: tables and figures from evaluation CSVs, beside the paper's numbers.
+
+- ``table CSV... --out F.md``: success rate (95% Wilson interval), outcomes, mean path length and
+  time of successful runs and query time per CSV, with the paper's success rate where it reports one.
+- ``density CSV... --out F.png``: success rate against obstacle count (fixed protocol), one line
+  per planner, with 95% intervals; a markdown table is written next to the figure.
+
+Paper numbers (Meijer et al., Table I / text) are quoted for comparison only; nothing is fitted to
+them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from sim.evaluate import read_rows, summarise  # noqa: E402
+
+# (world, planner) -> success rate the paper reports, random protocol, point mass.
+PAPER_SUCCESS = {("sphere_box:120", "baseline"): 0.75, ("sphere_box:120", "ffn"): 0.88,
+                 ("sphere_box:120", "rnn"): 0.91, ("sun3d", "baseline"): 0.56, ("sun3d", "ffn"): 0.68,
+                 ("bundlefusion_apt0", "baseline"): 0.60, ("bundlefusion_apt0", "ffn"): 0.74}
+
+
+def world_family(world: str) -> str:
+    """``sphere_box:120:7`` -> ``sphere_box:120`` (episodes fly successive seeds); scans unchanged."""
+    return re.sub(r"^(sphere_box|planes):(\d+):\d+$", r"\1:\2", world)
+
+
+def _fmt(x: float, nd: int = 2) -> str:
+    return "–" if x != x else f"{x:.{nd}f}"
+
+
+def table(csvs: list[Path]) -> str:
+    lines = ["| world | planner | dynamics | episodes | success [95% CI] | paper | collision | timeout "
+             "| length (m) | time (s) | query (ms) |", "|" + "---|" * 11]
+    for path in csvs:
+        rows = read_rows(path)
+        if not rows:
+            continue
+        s, r0 = summarise(rows), rows[0]
+        world = world_family(r0["world"])
+        paper = PAPER_SUCCESS.get((world, r0["planner"])) if r0["dynamics"] == "pointmass" else None
+        lo, hi = s["success_ci95"]
+        lines.append(f"| {world} | {r0['planner']} | {r0['dynamics']} | {s['episodes']} | "
+                     f"{s['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] | {_fmt(paper) if paper else '–'} | "
+                     f"{s['outcomes']['collision']} | {s['outcomes']['timeout']} | "
+                     f"{_fmt(s['success_path_length_m'])} | {_fmt(s['success_sim_time_s'])} | "
+                     f"{_fmt(s['query_ms_mean'], 3)} |")
+    return "\n".join(lines) + "\n"
+
+
+def density_series(csvs: list[Path]) -> dict[str, list[tuple[int, dict]]]:
+    """planner -> [(obstacle count, summary)] sorted by count."""
+    series: dict[str, list] = defaultdict(list)
+    for path in csvs:
+        rows = read_rows(path)
+        if rows:
+            n = int(re.match(r"^\w+:(\d+)", rows[0]["world"]).group(1))
+            series[f"{rows[0]['planner']} ({rows[0]['world'].split(':')[0]})"].append((n, summarise(rows)))
+    return {k: sorted(v, key=lambda t: t[0]) for k, v in series.items()}
+
+
+def density_plot(csvs: list[Path], out: Path) -> None:
+    series = density_series(csvs)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    md = ["| planner | obstacles | episodes | success [95% CI] |", "|---|---|---|---|"]
+    for name, pts in series.items():
+        ns = [n for n, _ in pts]
+        rate = [s["success_rate"] for _, s in pts]
+        lo = [s["success_rate"] - s["success_ci95"][0] for _, s in pts]
+        hi = [s["success_ci95"][1] - s["success_rate"] for _, s in pts]
+        ax.errorbar(ns, rate, yerr=[lo, hi], marker="o", capsize=3, label=name)
+        md += [f"| {name} | {n} | {s['episodes']} | {s['success_rate']:.2f} [{s['success_ci95'][0]:.2f}, "
+               f"{s['success_ci95'][1]:.2f}] |" for n, s in pts]
+    ax.set_xlabel("obstacles in the 10 × 10 × 10 m world")
+    ax.set_ylabel("success rate (fixed start/goal)")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    out.with_suffix(".md").write_text("\n".join(md) + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sim.report", description=__doc__.splitlines()[0])
+    ap.add_argument("kind", choices=("table", "density"))
+    ap.add_argument("csv", nargs="+", type=Path)
+    ap.add_argument("--out", type=Path, required=True)
+    a = ap.parse_args(argv)
+    missing = [p for p in a.csv if not p.is_file()]
+    if missing:
+        print(f"sim.report: error: no such CSV: {missing[0]}", file=sys.stderr)
+        return 2
+    if a.kind == "table":
+        a.out.write_text(table(a.csv))
+    else:
+        density_plot(a.csv, a.out)
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
