@@ -8,15 +8,18 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from planner.base import Observation, Planner
 from scenes.fields import GeodesicField
 from scenes.scene import Scene
-from sim.log import EpisodeLogger
 from sim.sensor import RaySensor
 from sim.vehicles.base import Vehicle, VehicleState
+
+if TYPE_CHECKING:
+    from sim.log import EpisodeLogger
 
 
 class Outcome(enum.StrEnum):
