@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
 import multiprocessing as mp
 import os
@@ -49,12 +50,19 @@ def _worker(job: tuple[RunConfig, int]) -> dict:
 
 
 def read_rows(path: Path) -> list[dict]:
-    """Complete rows of an evaluation CSV; a torn last line (killed mid-write) is dropped."""
+    """Complete rows of an evaluation CSV; a torn last line (killed mid-write) is dropped.
+
+    A complete row ends with its line terminator: a tear inside the last field (``wall_s``) still
+    has every column, so the unterminated tail is cut before parsing.
+    """
     if not path.exists():
         return []
     with path.open(newline="") as f:
-        rows = [r for r in csv.DictReader(f) if None not in r.values() and r.get("wall_s")]
-    return rows
+        text = f.read()
+    if not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    rows = csv.DictReader(io.StringIO(text, newline=""))
+    return [r for r in rows if None not in r.values() and r.get("wall_s")]
 
 
 def _check_identity(rows: list[dict], cfg: RunConfig, path: Path) -> None:
