@@ -13,7 +13,10 @@ OUT="${OUT:-runs/train}"; SEEDS="${SEEDS:-2}"; JOBS="${JOBS:-$(nproc)}"
 EPOCHS="${EPOCHS:-20}"; SAMPLES="${SAMPLES:-20000}"; BATCH="${BATCH:-256}"; TRAIN_S="${TRAIN_S:-0}"
 ROUNDS="${ROUNDS:-3}"; DAGGER_WORLDS="${DAGGER_WORLDS:-8}"; STAGES="${STAGES:-data ffn dagger}"
 mkdir -p "$OUT"
-cap() { if [ "$TRAIN_S" -gt 0 ]; then timeout --signal=INT "$TRAIN_S" "$@" || [ $? -eq 124 ] || [ $? -eq 130 ]; else "$@"; fi; }
+cap() {  # run "$@", stopped by SIGINT after TRAIN_S seconds if set; a stop by the cap is not an error
+  if [ "$TRAIN_S" -le 0 ]; then "$@"; return; fi
+  timeout --signal=INT "$TRAIN_S" "$@" || { rc=$?; [ "$rc" -eq 124 ] || [ "$rc" -eq 130 ]; }
+}
 for stage in $STAGES; do
   case "$stage" in
     data)
