@@ -1,0 +1,132 @@
+"""training.labels / training.dataset / training.train: labels, dataset tool, training, resume."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from planner.checkpoint import load_model, read_checkpoint
+from sim.halton import halton_directions
+from training import dataset as ds
+from training.labels import angle_deg, bce_loss, label_indices
+from training.train import TrainConfig, fit
+
+torch.set_num_threads(1)
+HALTON = torch.from_numpy(np.array(halton_directions(1024), dtype=np.float32))
+
+
+def test_labels_pick_the_matching_halton_direction():
+    idx = torch.tensor([0, 5, 100, 1023])
+    assert label_indices(HALTON[idx], HALTON).tolist() == idx.tolist()
+    g = torch.Generator().manual_seed(0)
+    nudged = HALTON[idx] + 1e-3 * torch.randn(4, 3, generator=g)
+    assert label_indices(nudged / nudged.norm(dim=1, keepdim=True), HALTON).tolist() == idx.tolist()
+    assert label_indices(torch.tensor([[0.0, 0.0, 1.0]]), HALTON).tolist() == [0]  # ray 0 is +z
+
+
+def test_bce_matches_the_formula_and_angles():
+    logits = torch.randn(3, 1024, generator=torch.Generator().manual_seed(1))
+    idx = torch.tensor([1, 2, 3])
+    y = torch.zeros(3, 1024)
+    y[torch.arange(3), idx] = 1
+    s = torch.sigmoid(logits)
+    manual = -(y * torch.log(s) + (1 - y) * torch.log(1 - s)).mean()
+    assert float(bce_loss(logits, idx)) == pytest.approx(float(manual), rel=1e-5)
+    a = angle_deg(torch.tensor([[1.0, 0, 0], [1.0, 0, 0]]), torch.tensor([[0, 2.0, 0], [-1.0, 0, 0]]))
+    assert a.tolist() == pytest.approx([90.0, 180.0])
+
+
+def test_lr_scaling_rule():
+    assert TrainConfig().resolved_lr == pytest.approx(1e-3)
+    assert TrainConfig(batch=1024).resolved_lr == pytest.approx(4e-3)   # sqrt(1024 / 64) = 4
+    assert TrainConfig(batch=65536).resolved_lr == pytest.approx(8e-3)  # capped at lr_max
+    assert TrainConfig(batch=1024, lr=2e-4).resolved_lr == 2e-4
+
+
+# ------------------------------------------------------------------------ synthetic dataset
+
+def synthetic_dataset(out, worlds: int = 4, per_world: int = 256):
+    """Shards in the real format whose label is the straight goal direction (learnable)."""
+    cfg = ds.DatasetConfig(seeds=worlds, kinds=("sphere_box",), sphere_box_counts=(1,),
+                           samples_per_world=per_world, val_fraction=0.0)
+    jobs = ds.world_jobs(cfg)
+    out.mkdir(parents=True, exist_ok=True)
+    for j in jobs:
+        rng = np.random.default_rng(j.seed)
+        rel = rng.normal(size=(per_world, 3)) * 4
+        arrays = {"rays": ds.quantise_rays(rng.uniform(0, 12, (per_world, 1024)), cfg),
+                  "rel_goal_m": rel.astype(np.float32),
+                  "label_dir": (rel / np.linalg.norm(rel, axis=1, keepdims=True)).astype(np.float32),
+                  "position_m": np.zeros((per_world, 3), np.float32), "goal_m": np.zeros(3)}
+        ds.write_shard(out / j.shard, arrays, {"key": j.key, "status": "ok"})
+    return ds.write_manifest(out, cfg, jobs)
+
+
+def _cfg(tmp_path, **kw) -> TrainConfig:
+    base = dict(model="ffn", data=str(tmp_path / "data"), out=str(tmp_path / "m.pt"), epochs=4,
+                samples_per_epoch=2048, batch=64, val_samples=512, device="cpu", threads=1)
+    return TrainConfig(**(base | kw))
+
+
+def test_training_lowers_validation_loss_and_checkpoints(tmp_path):
+    man = synthetic_dataset(tmp_path / "data")
+    assert sum(w["split"] == "val" for w in man["worlds"]) == 1  # tiny-set fallback holds one out
+    hist = fit(_cfg(tmp_path, epochs=3, samples_per_epoch=1024), progress=False)
+    assert hist[0]["epoch"] == 0 and "train_bce" not in hist[0]  # the untrained baseline
+    assert hist[-1]["val_bce"] < 0.05 * hist[0]["val_bce"]
+    assert hist[-1]["train_bce"] < 0.2 * hist[1]["train_bce"]
+    ck = read_checkpoint(tmp_path / "m.pt")
+    for key in ("train_config", "dataset_config", "dataset_hash", "git_revision", "epoch",
+                "optimizer_state", "halton_n", "metrics_history"):
+        assert key in ck, key
+    assert ck["dataset_hash"] == man["dataset_hash"] and ck["epoch"] == 3 and ck["halton_n"] == 1024
+    model, cfg = load_model(tmp_path / "m.pt", expect_arch="ffn")
+    assert cfg.arch == "ffn" and torch.equal(model.directions, HALTON)
+    assert (tmp_path / "m.best.pt").is_file()
+    assert len((tmp_path / "m.log.jsonl").read_text().splitlines()) == 4
+
+
+def test_resume_continues_identically(tmp_path):
+    synthetic_dataset(tmp_path / "data", worlds=2, per_world=64)
+    full = fit(_cfg(tmp_path, epochs=2, samples_per_epoch=256, out=str(tmp_path / "full.pt")), progress=False)
+    fit(_cfg(tmp_path, epochs=1, samples_per_epoch=256, out=str(tmp_path / "half.pt")), progress=False)
+    resumed = fit(_cfg(tmp_path, epochs=2, samples_per_epoch=256, out=str(tmp_path / "res.pt")),
+                  resume=read_checkpoint(tmp_path / "half.pt"), progress=False)
+    def untimed(hist):
+        return [{k: v for k, v in h.items() if k != "train_samples_per_s"} for h in hist]
+    assert untimed(resumed) == untimed(full)
+    a, b = (read_checkpoint(tmp_path / p)["state_dict"] for p in ("full.pt", "res.pt"))
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+# ------------------------------------------------------------------------ real dataset tool
+
+def _arrays(path):
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def test_dataset_tool_is_deterministic_and_resumable(tmp_path, capsys):
+    out = tmp_path / "dense"
+    argv = ["--out", str(out), "--seeds", "2", "--kinds", "sphere_box", "--sphere-box-counts", "10",
+            "--samples-per-world", "32", "--jobs", "2", "--no-progress"]
+    assert ds.main(argv) == 0
+    man = json.loads((out / ds.MANIFEST).read_text())
+    assert man["complete"] and [w["n_samples"] for w in man["worlds"]] == [32, 32]
+    assert "samples/s" in capsys.readouterr().out
+    first, second = (out / w["shard"] for w in man["worlds"])
+    before, mtime = _arrays(first), second.stat().st_mtime_ns
+    z = _arrays(second)
+    assert z["rays"].dtype == np.float16 and z["rays"].shape == (32, 1024)
+    assert np.allclose(np.linalg.norm(z["label_dir"], axis=1), 1, atol=1e-5)
+    first.unlink()
+    assert ds.main(argv[:-3] + ["--jobs", "1", "--no-progress"]) == 0
+    assert "built 1 worlds (1 already present)" in capsys.readouterr().out
+    after = _arrays(first)
+    assert before.keys() == after.keys()
+    assert [k for k in before if not np.array_equal(before[k], after[k])] == []
+    assert second.stat().st_mtime_ns == mtime
+    assert json.loads((out / ds.MANIFEST).read_text())["dataset_hash"] == man["dataset_hash"]
