@@ -30,13 +30,9 @@ EVAL = ("--world", "sphere_box:30", "--planner", "baseline", "--max-steps", "150
 
 
 @pytest.fixture(scope="module", autouse=True)
-def scene_cache(tmp_path_factory):
-    """The scene cache shared with tests/test_closed_loop.py (same session directory)."""
-    path = tmp_path_factory.getbasetemp() / "closed_loop_scene_cache"
-    path.mkdir(exist_ok=True)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SCENE_CACHE_DIR", str(path))
-        yield path
+def _use_scene_cache(scene_cache):
+    """Every test here shares the session scene cache (see conftest.py)."""
+    return scene_cache
 
 
 def _sim(cwd: Path, *args: str, module: str = "sim.run") -> subprocess.CompletedProcess:

@@ -37,13 +37,9 @@ TOL = EpisodeConfig().goal_tolerance_m
 
 
 @pytest.fixture(scope="module", autouse=True)
-def scene_cache(tmp_path_factory):
-    """One scene cache for the session's closed-loop tests (also used by tests/test_cli_sim.py)."""
-    path = tmp_path_factory.getbasetemp() / "closed_loop_scene_cache"
-    path.mkdir(exist_ok=True)
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("SCENE_CACHE_DIR", str(path))
-        yield path
+def _use_scene_cache(scene_cache):
+    """Every test here shares the session scene cache (see conftest.py)."""
+    return scene_cache
 
 
 @pytest.fixture(scope="module")
