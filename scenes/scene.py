@@ -63,10 +63,15 @@ def cache_root() -> Path:
 _NOT_IN_BUILD = ("build.py", "show.py", "__main__.py")  # CLIs: they read scenes, never shape them
 
 
-def code_version() -> str:
-    """Hash of every source file of the ``scenes`` package that takes part in building a scene."""
+_SCAN_ONLY = ("scans/", "decompose.py")  # sources that only scanned worlds depend on
+
+
+def code_version(scan: bool = True) -> str:
+    """Hash of the ``scenes`` sources that take part in building a scene (scan code only if ``scan``)."""
     h = hashlib.sha256()
     for p in sorted(q for q in _PKG_DIR.rglob("*.py") if q.name not in _NOT_IN_BUILD):
+        if not scan and p.relative_to(_PKG_DIR).as_posix().startswith(_SCAN_ONLY):
+            continue
         h.update(p.relative_to(_PKG_DIR).as_posix().encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:12]
@@ -86,7 +91,7 @@ def source_fingerprint(spec: WorldSpec) -> str | None:
 
 
 def _cache_key(spec: WorldSpec, params: dict) -> str:
-    blob = json.dumps({"spec": asdict(spec), "params": params, "code": code_version()}, sort_keys=True,
+    blob = json.dumps({"spec": asdict(spec), "params": params, "code": code_version(scan=spec.kind == "scan")}, sort_keys=True,
                       default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
