@@ -5,7 +5,7 @@
 # (converting) run.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-out=results/scans/runs.jsonl; : > "$out"; : > results/scans/inspect.txt
+out=results/scans/runs.jsonl; : > "$out"; : > results/scans/inspect.jsonl
 for w in sun3d bundlefusion_apt0; do
   for p in ${PLANNERS:-baseline expert}; do
     for d in pointmass quadrotor; do
@@ -13,7 +13,7 @@ for w in sun3d bundlefusion_apt0; do
         log="runs/scans/$w-$p-$d-s$s.mcap"
         python -m sim.run --world "$w" --planner "$p" --dynamics "$d" --seed "$s" --log "$log" --force \
           | tail -n 1 >> "$out"
-        python -m sim.inspect "$log" | head -n 6 >> results/scans/inspect.txt
+        python -m sim.inspect "$log" --json >> results/scans/inspect.jsonl
       done
     done
   done
