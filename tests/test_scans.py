@@ -2,7 +2,9 @@
 
 The synthetic end-to-end test renders depth from a MuJoCo room with ``mj_multiRay`` into the
 BundleFusion format (in a tilted, shifted scan frame), reconstructs it and compares against the
-analytic SDF of the same primitives. Real-data tests need ``SCAN_DATA_DIR`` (marker ``data``).
+analytic SDF of the same primitives; rays cast with MuJoCo from observed free space check that the
+ray mesh closes free space where the occupancy (and the ESDF) does. Real-data tests need
+``SCAN_DATA_DIR`` (marker ``data``).
 """
 
 from __future__ import annotations
@@ -14,12 +16,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
-from scipy.spatial import ConvexHull
+from scipy import ndimage
+from scipy.spatial import ConvexHull, cKDTree
 from scipy.spatial.transform import Rotation
 from skimage import io as skio
 
 from scenes.decompose import DecomposeConfig, convex_decompose
+from scenes.fields import compute_esdf
 from scenes.geometry import sdf_primitives
+from scenes.mjcf import RAY_GROUPS, build_spec
 from scenes.scans.pipeline import SCAN_WORLDS, ScanConfig, reconstruct_scan, resolve_data_dir
 from scenes.scans.readers import (
     NumpyOnlyUnpickler,
@@ -30,7 +35,8 @@ from scenes.scans.readers import (
     read_keyframe,
     read_sequence_frame,
 )
-from scenes.scans.tsdf import TsdfConfig
+from scenes.scans.surface import SurfaceConfig, extract_surface, free_space
+from scenes.scans.tsdf import TsdfConfig, TsdfVolume
 from scenes.world import Box, Sphere
 
 VOXEL_M = 0.05
@@ -136,13 +142,46 @@ def test_synthetic_alignment_recovers_world_frame(synthetic):
     assert np.abs(back - p).max() < 0.02
 
 
+def _cast(world, starts: np.ndarray, dirs: np.ndarray, max_range_m: float) -> np.ndarray:
+    """Ray distances (N,) from ``starts`` (N, 3) along unit ``dirs`` (N, 3) against the ray mesh,
+    as the ray sensor casts them (-1: no hit)."""
+    model = build_spec(world).compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    dist, geomid = np.zeros(len(starts)), np.zeros(1, np.int32)
+    for i, (p, d) in enumerate(zip(starts, dirs, strict=True)):
+        dist[i] = mujoco.mj_ray(model, data, p, d, RAY_GROUPS, 1, -1, geomid)
+    return np.where(dist < max_range_m, dist, -1.0)
+
+
 def test_synthetic_surface_matches_true_sdf(synthetic):
+    """Where a real surface was observed, the mesh lies on it. The mesh also closes free space at
+    the frontier to unknown space (above the walls, in shadows), so the surface is probed from
+    free space: from points 2-4 voxels in front of a primitive, observed free from 1 voxel in front
+    of the surface on, a ray down the true SDF gradient must hit at the true distance."""
     _, _, world = synthetic
-    mesh = world.meshes[0]
-    err = np.abs(sdf_primitives(mesh.vertices_m, PRIMS))
+    mesh, grid = world.meshes[0], world.occupancy
     assert len(mesh.faces) > 5000
-    assert np.percentile(err, 95) < 0.5 * VOXEL_M, np.percentile(err, [50, 95, 99])
-    assert np.percentile(err, 99.5) < 1.0 * VOXEL_M, np.percentile(err, [99, 99.5, 100])
+    rng = np.random.default_rng(1)
+    inner = ndimage.binary_erosion(~grid.occupied, np.ones((3, 3, 3)))  # 26-neighbours free too
+    q = voxel_centres(grid)[inner.ravel()]
+    q = q + rng.uniform(-0.3, 0.3, q.shape) * VOXEL_M  # off the voxel centres (= MC vertex lines)
+    sdf = sdf_primitives(q, PRIMS)
+    q = q[(sdf > 2 * VOXEL_M) & (sdf < 4 * VOXEL_M)]
+    q = q[rng.choice(len(q), min(len(q), 4000), replace=False)]
+    sdf, eps = sdf_primitives(q, PRIMS), 1e-4
+    grad = np.stack([sdf_primitives(q + eps * e, PRIMS) - sdf_primitives(q - eps * e, PRIMS)
+                     for e in np.eye(3)], 1)
+    n = grad / np.linalg.norm(grad, axis=1, keepdims=True)
+    observed = np.ones(len(q), bool)
+    for front_vox in (1.0, 1.5, 2.0):
+        front = q - (sdf - front_vox * VOXEL_M)[:, None] * n
+        idx = np.rint((front - np.asarray(grid.origin_m)) / grid.voxel_m).astype(int)
+        observed &= ~grid.occupied[tuple(idx.T)]
+    assert observed.mean() > 0.7, observed.mean()
+    err = np.abs(_cast(world, q[observed], -n[observed], 10.0) - sdf[observed])
+    assert np.percentile(err, 95) < 0.5 * VOXEL_M, np.percentile(err, [50, 95, 99]) / VOXEL_M
+    assert np.percentile(err, 99) < 1.0 * VOXEL_M, np.percentile(err, [99, 99.5, 100]) / VOXEL_M
     lo, hi = np.asarray(world.bounds_min_m), np.asarray(world.bounds_max_m)
     np.testing.assert_allclose(lo, mesh.vertices_m.min(0))
     assert lo[2] > -VOXEL_M and abs(lo[0]) < 2 * VOXEL_M and abs(lo[1]) < 2 * VOXEL_M
@@ -165,6 +204,79 @@ def test_synthetic_occupancy_free_is_really_free(synthetic):
     # and most of the open room the cameras looked at is free
     room = (sdf > 0.2) & (centres[:, 2] > 0.3) & (centres[:, 2] < 1.8)
     assert free[room].mean() > 0.6, free[room].mean()
+
+
+def _fibonacci_dirs(n: int) -> np.ndarray:
+    i = np.arange(n) + 0.5
+    phi, theta = np.arccos(1 - 2 * i / n), np.pi * (1 + 5**0.5) * i
+    return np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], 1)
+
+
+def test_synthetic_ray_mesh_closes_observed_free_space(synthetic):
+    """Rays from observed free space never escape through the unknown frontier, and every hit lies
+    where the occupancy (and so the ESDF) turns occupied: sensor, collisions and fields agree."""
+    _, _, world = synthetic
+    grid, max_range_m = world.occupancy, 10.0  # the ray sensor's range (sim.sensor)
+    free = ~grid.occupied
+    origin = np.asarray(grid.origin_m)
+    # start points: free voxels at least 2 voxels from any occupied one, all over free space
+    cand = np.argwhere(ndimage.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1, 1:-1] >= 2)
+    rng = np.random.default_rng(0)
+    starts = origin + grid.voxel_m * (cand[rng.choice(len(cand), 200, replace=False)]
+                                      + rng.uniform(-0.3, 0.3, (200, 3)))
+    dirs = _fibonacci_dirs(256)
+    model = build_spec(world).compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    dist = np.zeros((len(starts), len(dirs)))
+    geomid = np.zeros(len(dirs), np.int32)
+    for i, p in enumerate(starts):
+        mujoco.mj_multiRay(model, data, p, dirs.ravel().copy(), RAY_GROUPS, 1, -1, geomid, dist[i],
+                           None, len(dirs), max_range_m)
+    # (a) no escape: every ray hits the ray mesh within range
+    assert ((dist >= 0) & (dist < max_range_m)).all(), ((dist < 0) | (dist >= max_range_m)).sum()
+    hits = (starts[:, None] + dist[..., None] * dirs).reshape(-1, 3)
+    # (b) every hit lies within 1.5 voxels of an occupied voxel that borders free space
+    shell = grid.occupied & ndimage.binary_dilation(free, np.ones((3, 3, 3)))
+    near, _ = cKDTree(origin + grid.voxel_m * np.argwhere(shell)).query(hits)
+    assert near.max() < 1.5 * grid.voxel_m, np.percentile(near, [50, 99, 100]) / grid.voxel_m
+    # (c) the ESDF the planners and the collision check use is ~0 where the rays stop
+    esdf = compute_esdf(world)(hits)
+    assert np.abs(esdf).max() < 2 * grid.voxel_m, np.percentile(np.abs(esdf), [50, 99, 100])
+    # and no ray crossed occupied space before its hit (no hole over an obstacle): the occupancy's
+    # signed distance along every 8th ray stays above -1 voxel up to a voxel before the hit
+    edt = ndimage.distance_transform_edt
+    occ = np.pad(grid.occupied, 1, constant_values=True)
+    sd = np.where(occ, 0.5 - edt(occ), edt(~occ) - 0.5)[1:-1, 1:-1, 1:-1]  # voxels, 0 on the boundary
+    t = np.linspace(0.0, 1.0, 64)
+    along = np.maximum(dist[:, ::8] - grid.voxel_m, 0)[..., None] * t
+    pts = starts[:, None, None] + along[..., None] * dirs[::8, None]
+    sd_along = ndimage.map_coordinates(sd, ((pts - origin) / grid.voxel_m).reshape(-1, 3).T, order=1)
+    assert sd_along.min() > -1.0, np.sort(sd_along)[:5]
+
+
+def test_free_space_cleanup_rules():
+    """Small free pockets are sealed, tiny observed floaters cleared, unknown specks kept."""
+    shape, vox = (40, 30, 20), 0.05
+    tsdf, weight = np.ones(shape, np.float32), np.ones(shape, np.float32)
+    weight[:, :, 15:] = 0                         # unknown above z index 15
+    tsdf[[0, -1]], tsdf[:, [0, -1]], tsdf[:, :, 0] = -0.5, -0.5, -0.5   # observed walls, floor
+    tsdf[5:8, 5:8, 5:8] = -0.5                    # fully observed floater of 27 voxels
+    weight[20:22, 20:22, 5:7] = 0                 # an unknown speck inside free space
+    tsdf[30:33, 5:8, 17:19], weight[30:33, 5:8, 17:19] = 1.0, 1.0   # free pocket in unknown
+    vol = TsdfVolume(np.zeros(3), vox, 3 * vox, tsdf, weight)
+    big = free_space(vol, 1 / 6, SurfaceConfig(max_noise_blob_m3=30 * vox**3))
+    small = free_space(vol, 1 / 6, SurfaceConfig(max_noise_blob_m3=20 * vox**3))
+    for sp in (big, small):
+        assert not sp.free[30:33, 5:8, 17:19].any()          # pocket sealed
+        assert not sp.free[20:22, 20:22, 5:7].any()          # unknown stays occupied
+        assert not sp.free[:, :, 15:].any() and sp.free[10:30, 10:20, 2:14].all()
+    assert big.free[5:8, 5:8, 5:8].all() and not small.free[5:8, 5:8, 5:8].any()
+    verts, faces = extract_surface(small.values, vol.origin_m, vox)
+    edges = np.sort(faces[:, [[0, 1], [1, 2], [2, 0]]].reshape(-1, 2), axis=1)
+    _, uses = np.unique(edges, axis=0, return_counts=True)
+    assert (uses == 2).all()                                 # closed: no boundary edge
+    assert verts[:, 2].max() < 15 * vox                      # the frontier below unknown space
 
 
 def _hull_distance(points: np.ndarray, hulls) -> np.ndarray:

@@ -5,7 +5,12 @@ only the smallest rotation taking the floor normal to +z is applied).
 
 Occupancy semantics (``World.occupancy``): ``occupied[i, j, k]`` is False only for voxels that
 some frame *observed free* (see ``scenes.scans.tsdf.observed_free``); surface voxels, voxels
-behind surfaces and never-observed voxels are True.
+behind surfaces and never-observed voxels are True. Free pockets too small for a vehicle are
+sealed and tiny fully observed floaters cleared (``scenes.scans.surface.free_space``).
+
+The ray mesh is the closed boundary of that free space (the real surface where observed, the
+frontier to unknown space elsewhere), so rays from any free point hit it where the occupancy,
+and hence the ESDF, turns occupied.
 """
 
 from __future__ import annotations
@@ -30,21 +35,22 @@ from scenes.scans.readers import (
 )
 from scenes.scans.surface import (
     FloorConfig,
+    FreeSpace,
     SurfaceConfig,
     decimate,
     extract_surface,
     fit_floor,
     floor_alignment,
-    remove_small_components,
+    free_space,
 )
 from scenes.scans.tsdf import (
     TsdfConfig,
     TsdfVolume,
     backproject,
     fragment_depth_frame,
+    free_margin,
     integrate_frame,
     make_volume,
-    observed_free,
 )
 from scenes.world import TriMesh, VoxelGrid, World
 
@@ -148,19 +154,22 @@ def _fuse(fmt: str, items: list[Path], cfg: ScanConfig, progress: bool, timings:
     return vol, T, normal, offset
 
 
-def _ray_mesh(vol: TsdfVolume, cfg: SurfaceConfig, timings: dict, counts: dict):
-    """Marching cubes, floating-component removal and decimation -> (verts, faces)."""
+def _ray_mesh(vol: TsdfVolume, cfg: ScanConfig, timings: dict,
+              counts: dict) -> tuple[FreeSpace, np.ndarray, np.ndarray]:
+    """Free-space cleanup, marching cubes of its closed boundary, decimation -> (free, verts, faces)."""
     t0 = time.perf_counter()
-    verts, faces = extract_surface(vol)
+    space = free_space(vol, free_margin(vol, cfg.tsdf), cfg.surface)
+    counts["voxels_sealed"], counts["voxels_cleared"] = space.sealed_voxels, space.cleared_voxels
+    timings["free_space_cleanup"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    verts, faces = extract_surface(space.values, vol.origin_m, vol.voxel_m)
     counts["faces_marching_cubes"] = len(faces)
     timings["meshing"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    verts, faces = remove_small_components(verts, faces, cfg.min_component_faces)
-    counts["faces_after_cleanup"] = len(faces)
-    verts, faces = decimate(verts, faces, cfg.target_faces, cfg.decimate_aggressiveness)
+    verts, faces = decimate(verts, faces, cfg.surface.target_faces, cfg.surface.decimate_aggressiveness)
     counts["faces"] = len(faces)
-    timings["cleanup_and_decimation"] = time.perf_counter() - t0
-    return verts, faces
+    timings["decimation"] = time.perf_counter() - t0
+    return space, verts, faces
 
 
 def reconstruct_scan(folder: Path, cfg: ScanConfig = ScanConfig(), progress: bool = True,
@@ -168,9 +177,10 @@ def reconstruct_scan(folder: Path, cfg: ScanConfig = ScanConfig(), progress: boo
     """Fuse a raw scan folder into a gravity-aligned ``World`` (ray mesh + occupancy).
 
     ``folder`` holds one layout of ``scenes.scans.readers.FORMATS``. The world's ``meshes`` is one
-    decimated ``TriMesh`` (metres, aligned frame), ``occupancy`` a ``VoxelGrid`` in which only
-    observed free space is False, and ``bounds`` the mesh's AABB. ``meta`` records the format,
-    frame counts, floor fit, the scan -> world transform, face counts and timings (seconds).
+    decimated ``TriMesh`` (metres, aligned frame) closing observed free space, ``occupancy`` a
+    ``VoxelGrid`` in which only observed free space is False, and ``bounds`` the mesh's AABB.
+    ``meta`` records the format, frame counts, floor fit, the scan -> world transform, face and
+    cleanup counts and timings (seconds).
     """
     folder, name = Path(folder), name or Path(folder).name
     fmt = detect_format(folder)
@@ -179,8 +189,8 @@ def reconstruct_scan(folder: Path, cfg: ScanConfig = ScanConfig(), progress: boo
     timings: dict[str, float] = {}
     counts: dict[str, int] = {}
     vol, T, normal, offset = _fuse(fmt, items, cfg, progress, timings)
-    verts, faces = _ray_mesh(vol, cfg.surface, timings, counts)
-    free = observed_free(vol, cfg.tsdf)
+    space, verts, faces = _ray_mesh(vol, cfg, timings, counts)
+    free = space.free  # the occupancy is its complement: the mesh bounds exactly this free space
     meta = {
         "source": "scan", "format": fmt, "folder": folder.name,
         "frames_available": len(all_items), "frames_used": len(items),

@@ -1,5 +1,9 @@
-"""From TSDF to a clean ray mesh: floor fit and gravity alignment, marching cubes, component
-filtering and decimation.
+"""From TSDF to a clean ray mesh: floor fit and gravity alignment, free-space cleanup, marching
+cubes and decimation.
+
+The ray mesh is the closed boundary of observed free space (``free_space``, ``extract_surface``):
+the real surface where one was observed, the frontier to never-observed space elsewhere, so that
+the ray sensor, the CoACD collision hulls and the occupancy-based fields all see the same obstacles.
 
 Frames: ``fit_floor`` works in the scan frame; ``floor_alignment`` returns the rigid transform
 scan -> aligned (z up, floor at z = 0). Meshes are ``(V, 3)`` float64 metres and ``(F, 3)`` int.
@@ -11,11 +15,10 @@ from dataclasses import dataclass
 
 import fast_simplification
 import numpy as np
-from scipy import sparse
-from scipy.sparse.csgraph import connected_components
+from scipy import ndimage
 from skimage import measure
 
-from scenes.scans.tsdf import TsdfVolume, known_mask
+from scenes.scans.tsdf import TsdfVolume
 
 
 @dataclass(frozen=True)
@@ -32,11 +35,23 @@ class FloorConfig:
 
 @dataclass(frozen=True)
 class SurfaceConfig:
-    """Mesh extraction and cleanup."""
+    """Free-space cleanup, mesh extraction and decimation (see ``free_space``)."""
 
-    min_component_faces: int = 200     # smaller connected pieces are floating noise
+    min_free_m3: float = 0.05          # smaller free pockets are sealed (a 37 cm cube)
+    max_noise_blob_m3: float = 5e-4    # fully observed floaters up to this are noise (8 voxels at 4 cm)
     target_faces: int = 200_000        # a 1024-ray sensor needs far fewer; MuJoCo BVH copes
     decimate_aggressiveness: float = 7.0  # fast-simplification default
+
+
+@dataclass(frozen=True, eq=False)
+class FreeSpace:
+    """Output of ``free_space``: ``free`` (X, Y, Z) bool, the meshing field ``values`` (X, Y, Z)
+    float32 (> 0 inside observed free space), and how many voxels cleanup sealed / cleared."""
+
+    free: np.ndarray
+    values: np.ndarray
+    sealed_voxels: int
+    cleared_voxels: int
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -129,57 +144,63 @@ def floor_alignment(normal: np.ndarray, offset_m: float) -> np.ndarray:
     return T
 
 
-def _cubes_observed(known: np.ndarray) -> np.ndarray:
-    """(X-1, Y-1, Z-1) bool: cubes whose 8 corner voxels are all observed."""
-    nx, ny, nz = (n - 1 for n in known.shape)
-    cube = np.ones((nx, ny, nz), bool)
-    for di in (0, 1):
-        for dj in (0, 1):
-            for dk in (0, 1):
-                cube &= known[di:di + nx, dj:dj + ny, dk:dk + nz]
-    return cube
+def free_space(vol: TsdfVolume, margin: float, cfg: SurfaceConfig = SurfaceConfig()) -> FreeSpace:
+    """Cleaned observed free space and the field whose zero level set bounds it.
 
+    The field is the fused TSDF where observed and -1 (occupied) where never observed, so its zero
+    level set is the real surface where one was seen and the frontier to unknown space elsewhere.
+    ``margin`` is the normalised TSDF above which an observed voxel is free (the occupancy rule of
+    ``scenes.scans.tsdf.observed_free``). Cleanup, applied to the field and the free mask alike so
+    that mesh and occupancy agree (``free == values > margin``):
 
-def extract_surface(vol: TsdfVolume) -> tuple[np.ndarray, np.ndarray]:
-    """Zero level set of the TSDF (vertices (V, 3) grid frame, faces (F, 3)).
-
-    Only faces inside cubes whose 8 corners are all observed are kept, so no surface appears
-    between observed and unknown space. Carved voxels outside the band count as +1 (free).
+    - free components (6-connected) smaller than ``cfg.min_free_m3`` are sealed: pockets no
+      vehicle fits in, and specks inside unknown space;
+    - positive voxels that are not free (0 < tsdf <= margin) keep their value only next to free
+      space (they place the surface there), elsewhere they are sealed;
+    - obstacle components (26-connected) floating in free space, fully observed (no unknown voxel)
+      and at most ``cfg.max_noise_blob_m3`` in volume are depth noise: set to +1 / free.
     """
-    values = np.where(vol.weight > 0, vol.tsdf, 1.0).astype(np.float32)
-    cube = _cubes_observed(known_mask(vol))
-    if not (values < 0).any():
-        raise ValueError("the TSDF has no zero crossing: no surface was observed")
-    verts, faces, _, _ = measure.marching_cubes(values, level=0.0, allow_degenerate=False)
-    cell = np.floor(verts[faces].mean(axis=1)).astype(np.int64)
-    cell = np.minimum(cell, np.array(cube.shape) - 1)
-    faces = faces[cube[cell[:, 0], cell[:, 1], cell[:, 2]]]
-    if len(faces) == 0:
-        raise ValueError("the TSDF has no zero crossing inside observed space")
-    verts, faces = compact(verts, faces)
-    return verts * vol.voxel_m + vol.origin_m, faces.astype(np.int64)
+    known = vol.weight > 0
+    values = np.where(known, vol.tsdf, -1.0).astype(np.float32)
+    vox3 = vol.voxel_m ** 3
+    free0 = values > margin
+    labels, n = ndimage.label(free0)
+    keep = np.bincount(labels.ravel(), minlength=n + 1) * vox3 >= cfg.min_free_m3
+    keep[0] = False
+    free = keep[labels]
+    sealed = (values > 0) & ~(free | ((values <= margin) & ndimage.binary_dilation(free)))
+    values[sealed] = -1.0
+    labels, n = ndimage.label(values <= 0, structure=np.ones((3, 3, 3)))
+    size = np.bincount(labels.ravel(), minlength=n + 1)
+    unknown = np.bincount(labels.ravel(), weights=(~known).ravel(), minlength=n + 1)
+    noise = (size * vox3 <= cfg.max_noise_blob_m3) & (unknown == 0)
+    noise[0] = False
+    noise[np.concatenate([labels[[0, -1]].ravel(), labels[:, [0, -1]].ravel(),
+                          labels[:, :, [0, -1]].ravel()])] = False  # touches the border: outside
+    cleared = noise[labels]
+    values[cleared] = 1.0
+    free = values > margin
+    return FreeSpace(free, values, int((free0 & ~free).sum()), int((free & ~free0).sum()))
+
+
+def extract_surface(values: np.ndarray, origin_m: np.ndarray,
+                    voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Closed zero level set of ``values`` (X, Y, Z) (vertices (V, 3) metres, faces (F, 3)).
+
+    The grid is padded with -1, so the surface also closes where positive values reach the border:
+    every ray from a point with positive value meets the surface.
+    """
+    if not (values > 0).any():
+        raise ValueError("no observed free space: there is no surface to extract")
+    padded = np.pad(values.astype(np.float32), 1, constant_values=-1.0)
+    verts, faces, _, _ = measure.marching_cubes(padded, level=0.0, allow_degenerate=False)
+    return (verts - 1.0) * voxel_m + np.asarray(origin_m), faces.astype(np.int64)
 
 
 def compact(verts: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Drop unreferenced vertices and re-index ``faces``."""
     used, inverse = np.unique(faces.ravel(), return_inverse=True)
     return verts[used], inverse.reshape(faces.shape)
-
-
-def remove_small_components(verts: np.ndarray, faces: np.ndarray,
-                            min_faces: int) -> tuple[np.ndarray, np.ndarray]:
-    """Keep only connected components (by shared vertices) with at least ``min_faces`` faces."""
-    nv = len(verts)
-    rows = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
-    cols = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
-    graph = sparse.coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(nv, nv))
-    _, labels = connected_components(graph, directed=False)
-    face_label = labels[faces[:, 0]]
-    counts = np.bincount(face_label)
-    keep = counts[face_label] >= min_faces
-    if not keep.any():
-        raise ValueError(f"no mesh component has >= {min_faces} faces")
-    return compact(verts, faces[keep])
 
 
 def decimate(verts: np.ndarray, faces: np.ndarray, target_faces: int,

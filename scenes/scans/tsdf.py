@@ -204,7 +204,11 @@ def known_mask(vol: TsdfVolume) -> np.ndarray:
     return vol.weight > 0
 
 
+def free_margin(vol: TsdfVolume, cfg: TsdfConfig) -> float:
+    """Normalised TSDF above which an observed voxel is free (``free_margin_vox`` voxels)."""
+    return cfg.free_margin_vox * vol.voxel_m / vol.trunc_m
+
+
 def observed_free(vol: TsdfVolume, cfg: TsdfConfig) -> np.ndarray:
     """(X, Y, Z) bool: observed voxels whose fused distance exceeds ``free_margin_vox`` voxels."""
-    margin = cfg.free_margin_vox * vol.voxel_m / vol.trunc_m
-    return (vol.weight > 0) & (vol.tsdf > margin)
+    return (vol.weight > 0) & (vol.tsdf > free_margin(vol, cfg))
