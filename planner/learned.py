@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import torch
+
 from planner.checkpoint import load_model
 from planner.networks import ARCHS, LearnedDirection
 from planner.policies import DEFAULT_GOAL, DEFAULT_OBSTACLE, GoalConfig, ObstacleConfig
@@ -28,8 +30,15 @@ def weights_path(name: str) -> Path:
 
 def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_k: int | None = None,
                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
-                    rmp: RmpConfig = DEFAULT_RMP) -> RmpPlanner:
-    """Planner ``name`` from ``checkpoint`` (default: the shipped weights); raises CheckpointError."""
+                    rmp: RmpConfig = DEFAULT_RMP, torch_threads: int | None = 1) -> RmpPlanner:
+    """Planner ``name`` from ``checkpoint`` (default: the shipped weights); raises CheckpointError.
+
+    Batch-1 inference gains nothing from intra-op threads and loses much to oversubscription when
+    several episodes run side by side, so by default this sets the process's torch threads to 1
+    (the paper's single-thread query); ``torch_threads=None`` leaves them alone.
+    """
+    if torch_threads is not None:
+        torch.set_num_threads(torch_threads)
     model, _ = load_model(checkpoint or weights_path(name), expect_arch=name)
     return RmpPlanner(name, LearnedDirection(model, top_k), obstacle=obstacle, goal=goal, rmp=rmp)
 
