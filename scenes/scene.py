@@ -20,7 +20,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from scenes.fields import DEFAULT_FIELD, Esdf, FieldConfig, GeodesicField, Grid, compute_esdf, compute_geodesic
+from scenes.fields import (
+    DEFAULT_FIELD,
+    Esdf,
+    FieldConfig,
+    GeodesicField,
+    Grid,
+    compute_esdf,
+    compute_geodesic,
+)
 from scenes.mjcf import build_spec, world_from_model
 from scenes.registry import WorldSpec, generated_world, parse_world_spec
 from scenes.world import TriMesh, VoxelGrid, World

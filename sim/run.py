@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from planner.registry import best_available_planner, make_planner
+from scenes.registry import WorldSpecError
 from scenes.sampling import SamplingError
 from scenes.scans.pipeline import ScanDataError
-from scenes.registry import WorldSpecError
 from sim.config import RunConfig, add_run_arguments, config_from_args
 from sim.episodes import Episode, make_episode
 from sim.log import EpisodeLogger, run_metadata
