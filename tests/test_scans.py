@@ -358,6 +358,8 @@ def test_unpickler_roundtrip_and_truncation(tmp_path):
 def _data_dir() -> Path:
     if not os.environ.get("SCAN_DATA_DIR"):
         pytest.skip("SCAN_DATA_DIR is not set (CI sets it to ../shared/data)")
+    if not Path(os.environ["SCAN_DATA_DIR"]).is_dir():
+        pytest.skip(f"SCAN_DATA_DIR={os.environ['SCAN_DATA_DIR']} does not exist (no scan data here)")
     return resolve_data_dir(None)
 
 
