@@ -237,12 +237,17 @@ def run_metadata(config: dict, seed: int, world_spec: str, world_hash: str) -> d
     ``git_revision`` ('unknown' outside a git checkout) and ``git_dirty`` ('true'/'false'/'unknown');
     record ``versions`` maps package -> version.
     """
+    rev, dirty = git_state()
+    return {"config": json.dumps(config, sort_keys=True, default=str), "seed": str(int(seed)),
+            "world_spec": world_spec, "world_hash": world_hash, "git_revision": rev,
+            "git_dirty": dirty, "versions": _package_versions()}
+
+
+def git_state() -> tuple[str, str]:
+    """(HEAD revision or 'unknown', tracked files modified: 'true'/'false'/'unknown') of this checkout."""
     rev = _git("rev-parse", "HEAD")
     status = _git("status", "--porcelain", "--untracked-files=no") if rev else None
-    return {"config": json.dumps(config, sort_keys=True, default=str), "seed": str(int(seed)),
-            "world_spec": world_spec, "world_hash": world_hash, "git_revision": rev or "unknown",
-            "git_dirty": "unknown" if status is None else str(bool(status)).lower(),
-            "versions": _package_versions()}
+    return rev or "unknown", "unknown" if status is None else str(bool(status)).lower()
 
 
 _CHANNEL_TYPES = {"/world": fch.SceneUpdateChannel, "/start": fch.SceneUpdateChannel,

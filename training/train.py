@@ -21,7 +21,6 @@ import argparse
 import functools
 import json
 import math
-import subprocess
 import time
 from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
@@ -33,11 +32,11 @@ from tqdm import tqdm
 from planner.checkpoint import read_checkpoint, save_checkpoint
 from planner.networks import HaltonDirectionNet, encode_goal, network_config
 from sim.halton import halton_directions
+from sim.log import git_state
 from training.dataset import load_manifest, load_split
 from training.labels import angle_deg, bce_loss, label_indices
 
 TRAINABLE = ("ffn", "sffn")
-_REPO = Path(__file__).resolve().parents[1]
 
 
 @dataclass(frozen=True)
@@ -90,14 +89,9 @@ def resolve_device(name: str) -> torch.device:
 
 @functools.lru_cache(maxsize=1)
 def git_revision() -> str:
-    try:
-        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=_REPO, capture_output=True, text=True,
-                             check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=_REPO,
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return rev + ("-dirty" if dirty else "")
+    """``<HEAD>`` or ``<HEAD>-dirty`` (``sim.log.git_state``), 'unknown' outside a checkout."""
+    rev, dirty = git_state()
+    return rev + ("-dirty" if dirty == "true" else "")
 
 
 # ---------------------------------------------------------------------------------------------
