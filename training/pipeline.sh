@@ -4,33 +4,37 @@
 #   OUT     output folder (default runs/train)       SEEDS  worlds per obstacle count (paper 200)
 #   JOBS    worker processes (default: all cores)   EPOCHS, SAMPLES, BATCH  FFN training (paper 300, 512000, 64)
 #   TRAIN_S wall-clock cap per network (s; the last finished epoch's checkpoint is kept)
-#   ROUNDS, DAGGER_WORLDS  DAgger rounds and rollouts per round
+#   ROUNDS, DAGGER_WORLDS, VAL_WORLDS  DAgger rounds, rollouts per round, validation rollouts
+#   DAGGER_S wall-clock cap on DAgger (s; the RNN checkpoint of the last finished round is kept)
 # Defaults are a CPU scale that finishes in well under an hour on 2 cores; the shipped weights'
 # model cards give the values used for them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${OUT:-runs/train}"; SEEDS="${SEEDS:-2}"; JOBS="${JOBS:-$(nproc)}"
 EPOCHS="${EPOCHS:-20}"; SAMPLES="${SAMPLES:-20000}"; BATCH="${BATCH:-256}"; TRAIN_S="${TRAIN_S:-0}"
-ROUNDS="${ROUNDS:-3}"; DAGGER_WORLDS="${DAGGER_WORLDS:-8}"; STAGES="${STAGES:-data ffn dagger}"
+ROUNDS="${ROUNDS:-3}"; DAGGER_WORLDS="${DAGGER_WORLDS:-8}"; VAL_WORLDS="${VAL_WORLDS:-8}"
+DAGGER_S="${DAGGER_S:-0}"; STAGES="${STAGES:-data ffn dagger}"
 mkdir -p "$OUT"
-cap() {  # run "$@", stopped by SIGINT after TRAIN_S seconds if set; a stop by the cap is not an error
-  if [ "$TRAIN_S" -le 0 ]; then "$@"; return; fi
-  timeout --signal=INT "$TRAIN_S" "$@" || { rc=$?; [ "$rc" -eq 124 ] || [ "$rc" -eq 130 ]; }
+cap() {  # cap SECONDS CMD...: CMD stopped by SIGINT after SECONDS if > 0; a stop by the cap is not an error
+  local s="$1"; shift
+  if [ "$s" -le 0 ]; then "$@"; return; fi
+  timeout --signal=INT "$s" "$@" || { rc=$?; [ "$rc" -eq 124 ] || [ "$rc" -eq 130 ]; }
 }
 for stage in $STAGES; do
   case "$stage" in
     data)
       python -m training.dataset --out "$OUT/data" --seeds "$SEEDS" --jobs "$JOBS" --no-progress ;;
     ffn)
-      cap python -m training.train --model ffn --data "$OUT/data" --out "$OUT/ffn.pt" --epochs "$EPOCHS" \
+      cap "$TRAIN_S" python -m training.train --model ffn --data "$OUT/data" --out "$OUT/ffn.pt" --epochs "$EPOCHS" \
         --samples-per-epoch "$SAMPLES" --batch "$BATCH" --no-progress > "$OUT/ffn.log" 2>&1 &
-      cap python -m training.train --model sffn --data "$OUT/data" --out "$OUT/sffn.pt" --epochs "$EPOCHS" \
+      cap "$TRAIN_S" python -m training.train --model sffn --data "$OUT/data" --out "$OUT/sffn.pt" --epochs "$EPOCHS" \
         --samples-per-epoch "$SAMPLES" --batch "$BATCH" --no-progress > "$OUT/sffn.log" 2>&1 &
       wait; tail -n 3 "$OUT/ffn.log" "$OUT/sffn.log" ;;
-    dagger)
-      python -m training.dagger --init "$OUT/ffn.pt" --out "$OUT/rnn.pt" --rounds "$ROUNDS" \
-        --initial-worlds "$((2 * DAGGER_WORLDS))" --worlds-per-round "$DAGGER_WORLDS" --jobs "$JOBS" \
-        2>&1 | grep -v "rollout/s" | tee "$OUT/dagger.log" ;;
+    dagger)  # from the FFN of lowest validation loss
+      init="$OUT/ffn.best.pt"; [ -f "$init" ] || init="$OUT/ffn.pt"
+      cap "$DAGGER_S" python -m training.dagger --init "$init" --out "$OUT/rnn.pt" --rounds "$ROUNDS" \
+        --initial-worlds "$((2 * DAGGER_WORLDS))" --worlds-per-round "$DAGGER_WORLDS" \
+        --val-worlds "$VAL_WORLDS" --jobs "$JOBS" 2>&1 | grep --line-buffered -v "rollout/s" | tee "$OUT/dagger.log" ;;
     *) echo "unknown stage $stage" >&2; exit 2 ;;
   esac
 done
