@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from planner.base import Observation  # noqa: E402
+from planner.networks import ARCHS  # noqa: E402
 from planner.registry import available_planners, is_available, make_planner  # noqa: E402
 from scenes.scene import load_scene  # noqa: E402
 from sim.sensor import RaySensor, SensorConfig  # noqa: E402
@@ -40,8 +41,8 @@ def observations(world: str, n: int, seed: int = 0) -> tuple[list[Observation], 
     return obs, np.array([9.0, 9.0, 9.0])
 
 
-def time_planner(name: str, scene, obs: list[Observation], goal: np.ndarray) -> dict[str, float]:
-    planner = make_planner(name)
+def time_planner(name: str, scene, obs: list[Observation], goal: np.ndarray, **overrides) -> dict[str, float]:
+    planner = make_planner(name, **overrides)
     planner.reset(scene, goal)
     wall, cpu = [], []
     for o in obs:
@@ -64,9 +65,13 @@ def main() -> None:
     print(f"{'planner':10s} {'mean ms':>8s} {'p50 ms':>8s} {'p95 ms':>8s} {'CPU ms':>8s}   ({a.steps} steps, "
           f"1 thread, {a.world})")
     for name in available_planners():
-        if is_available(name):
-            s = time_planner(name, scene, obs, goal)
-            print(f"{name:10s} {s['mean']:8.3f} {s['p50']:8.3f} {s['p95']:8.3f} {s['cpu_mean']:8.3f}")
+        if not is_available(name):
+            continue
+        engines = ("numpy", "torch") if name in ARCHS else (None,)
+        for engine in engines:   # learned planners: the default NumPy query path, then PyTorch
+            s = time_planner(name, scene, obs, goal, **({"engine": engine} if engine else {}))
+            label = name if engine in (None, "numpy") else f"{name}/torch"
+            print(f"{label:10s} {s['mean']:8.3f} {s['p50']:8.3f} {s['p95']:8.3f} {s['cpu_mean']:8.3f}")
 
 
 if __name__ == "__main__":

@@ -30,17 +30,19 @@ def weights_path(name: str) -> Path:
 
 def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_k: int | None = None,
                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
-                    rmp: RmpConfig = DEFAULT_RMP, torch_threads: int | None = 1) -> RmpPlanner:
+                    rmp: RmpConfig = DEFAULT_RMP, torch_threads: int | None = 1,
+                    engine: str = "numpy") -> RmpPlanner:
     """Planner ``name`` from ``checkpoint`` (default: the shipped weights); raises CheckpointError.
 
     Batch-1 inference gains nothing from intra-op threads and loses much to oversubscription when
     several episodes run side by side, so by default this sets the process's torch threads to 1
-    (the paper's single-thread query); ``torch_threads=None`` leaves them alone.
+    (the paper's single-thread query); ``torch_threads=None`` leaves them alone. ``engine`` picks
+    the query path (``LearnedDirection``): ``"numpy"`` (default, fastest at batch 1) or ``"torch"``.
     """
     if torch_threads is not None:
         torch.set_num_threads(torch_threads)
     model, _ = load_model(checkpoint or weights_path(name), expect_arch=name)
-    return RmpPlanner(name, LearnedDirection(model, top_k), obstacle=obstacle, goal=goal, rmp=rmp)
+    return RmpPlanner(name, LearnedDirection(model, top_k, engine), obstacle=obstacle, goal=goal, rmp=rmp)
 
 
 def _register(name: str) -> None:

@@ -27,6 +27,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from planner.npnet import NpState, NumpyNet
+
 ARCHS = ("ffn", "sffn", "rnn")
 LstmState = tuple[torch.Tensor, torch.Tensor]  # (h, c), each (1, B, hidden)
 
@@ -237,24 +239,39 @@ class LearnedDirection:
 
     Carries the LSTM state between calls; ``reset()`` (every episode) zeroes it. ``step`` is the
     raw query; ``direction(obs, goal_m)`` adapts it to the protocol, checking once per episode that
-    the observation's rays are the model's Halton directions.
+    the observation's rays are the model's Halton directions. ``engine`` ``"numpy"`` (default)
+    runs ``planner.npnet.NumpyNet``, a copy of the weights held to PyTorch's outputs by the tests
+    and several times faster at batch 1; ``"torch"`` runs the module itself (on its device).
     """
 
     needs_geodesic = False
+    ENGINES = ("numpy", "torch")
 
-    def __init__(self, model: HaltonDirectionNet, top_k: int | None = None):
+    def __init__(self, model: HaltonDirectionNet, top_k: int | None = None, engine: str = "numpy"):
+        if engine not in self.ENGINES:
+            raise ValueError(f"engine must be one of {self.ENGINES}, got {engine!r}")
         self.model = model.eval()
         self.top_k = top_k or model.cfg.top_k
-        self._state: LstmState | None = None
+        self.engine = engine
+        self._np = NumpyNet(model) if engine == "numpy" else None
+        self._state: LstmState | NpState | None = None
         self._dirs_checked = False
 
     def reset(self, scene=None, goal_m=None, geodesic=None) -> None:
         self._state = None
         self._dirs_checked = False
 
-    @torch.inference_mode()
     def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> DirectionStep:
         """``rays_m`` (n,) metres along the Halton directions (inf = no hit); ``rel_goal_m`` (3,)."""
+        if self._np is not None:
+            out = self._np.step(rays_m, rel_goal_m, self._state)
+            self._state = out.state
+            direction, probs = self._np.decode(out.logits, self.top_k)
+            return DirectionStep(direction, probs, out.lstm_influence)
+        return self._torch_step(rays_m, rel_goal_m)
+
+    @torch.inference_mode()
+    def _torch_step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> DirectionStep:
         dev = self.model.directions.device
         r = torch.as_tensor(np.asarray(rays_m, np.float32), device=dev).reshape(1, -1)
         g = torch.as_tensor(np.asarray(rel_goal_m, np.float32), device=dev).reshape(1, 3)

@@ -1,4 +1,4 @@
-"""The ray sensor on the CPU: one ``mujoco.mj_multiRay`` call per reading.
+"""The ray sensor on the CPU: ``mujoco.mj_multiRay`` over an exact octant broad phase.
 
 Frames: the sensor is **world-aligned** (the papers' point-mass setting, ethz-asl/rmp_dl and
 reactive_avoidance cast their Halton rays in the world frame whatever the vehicle attitude), so
@@ -19,10 +19,12 @@ Reading model (``finalize``), per ray with raw MuJoCo range ``d`` (-1 on a miss)
 
 Cost (``benchmarks/sensor.py``): ``mj_multiRay`` is O(rays x geoms). Per ray it loops over every
 geom with a bounding-angle cull and a per-body bounding-sphere test, never descending a BVH across
-geoms. On sb120 (126 geoms) a 1024-ray read takes ~2.2 ms of one core's time; perf puts ~47 % in
-that loop and ~29 % in ``ray_box``. Putting the geoms into spatial-cluster bodies (so the
-body-level cull applies) saved at most 15 %; the six boundary walls cost ~25 %. ``cutoff`` =
-max range lets MuJoCo drop geoms wholly beyond the range.
+geoms; on sb120 (126 geoms) one plain 1024-ray call takes ~2.0 ms of an idle core. ``RaySensor``
+therefore casts through ``OctantCull``: eight calls, one per direction octant, each over the geoms
+whose AABB reaches into that octant (~27 of 126 on sb120), exact by construction. MuJoCo still
+spends ~4 ns per ray on every skipped geom, so the gain is ~1.5x, not the 4.6x fewer pairs.
+Spatial-cluster bodies and Morton-sorted geoms gained at most 10-15 % more and are not used.
+``cutoff`` = max range lets MuJoCo drop geoms wholly beyond the range.
 """
 
 from __future__ import annotations
@@ -141,14 +143,75 @@ def cast_rays(model: mujoco.MjModel, data: mujoco.MjData, origin_m, dirs, cfg: S
     return finalize(raw, cfg, rng)[0]
 
 
+def geom_world_aabbs(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
+    """World-frame axis-aligned bounds (lo, hi), each (ngeom, 3) m, of every geom's MuJoCo AABB
+    (``geom_aabb``: centre and half-sizes in the geom frame) at ``data``'s geom poses."""
+    aabb = model.geom_aabb.reshape(-1, 6)
+    mat = data.geom_xmat.reshape(-1, 3, 3)
+    centre = data.geom_xpos + np.einsum("gij,gj->gi", mat, aabb[:, :3])
+    half = np.einsum("gij,gj->gi", np.abs(mat), aabb[:, 3:])
+    return centre - half, centre + half
+
+
+class OctantCull:
+    """A broad phase for ``mj_multiRay``: one call per direction octant, over only the geoms whose
+    world AABB reaches into that octant from the origin.
+
+    A ray of octant (sx, sy, sz) (s_k = sign of its k-th component, 0 counted as +) only reaches
+    points p with s_k (p_k - o_k) >= 0, so a geom whose AABB has no such point cannot be hit by it:
+    the cull is exact, never approximate (``tests/test_sensor.py`` compares every ray with
+    ``mj_ray``). Culled geoms are moved beyond the cutoff in the sensor's private ``MjData`` for
+    the call (MuJoCo then skips them entirely) and restored after. This cuts the ray-geom pairs
+    MuJoCo tests by about 4x on sb120; see ``benchmarks/sensor.py``.
+    """
+
+    FAR_M = 1e9
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, dirs: np.ndarray):
+        self.lo, self.hi = geom_world_aabbs(model, data)
+        self.xpos = data.geom_xpos.copy()
+        bits = (dirs >= 0).astype(int)                                   # (n, 3): 1 = positive
+        octant = bits @ np.array([1, 2, 4])
+        self.rays = [np.flatnonzero(octant == o) for o in range(8)]
+        self.vec = [np.ascontiguousarray(dirs[i]).ravel() for i in self.rays]
+        self.bits = [np.array([(o >> k) & 1 for k in range(3)]) for o in range(8)]
+        self._dist = [np.empty(len(i)) for i in self.rays]
+        self._gid = [np.empty(len(i), dtype=np.int32) for i in self.rays]
+
+    def masks(self, origin_m: np.ndarray) -> list[np.ndarray]:
+        """Per octant, (ngeom,) bool: the geom's AABB has a point in that octant around the origin."""
+        reach = np.stack([self.lo <= origin_m, self.hi >= origin_m])      # (2, ngeom, 3): -, +
+        ax = np.arange(3)
+        return [reach[b, :, ax].all(axis=0) for b in self.bits]
+
+    def cast(self, model, data, origin_m, dist_out, geomid_out, cutoff_m: float, exclude_body: int):
+        """``mj_multiRay`` semantics into ``dist_out`` / ``geomid_out`` (n,), in the ray order."""
+        xpos = data.geom_xpos
+        try:
+            for idx, vec, m, d, g in zip(self.rays, self.vec, self.masks(origin_m), self._dist, self._gid,
+                                         strict=True):
+                if not len(idx):
+                    continue
+                xpos[:] = self.xpos
+                xpos[~m] = self.FAR_M
+                mujoco.mj_multiRay(model, data, origin_m, vec, RAY_GROUPS, True, int(exclude_body),
+                                   g, d, None, len(idx), float(cutoff_m))
+                dist_out[idx], geomid_out[idx] = d, g
+        finally:
+            xpos[:] = self.xpos
+        return dist_out
+
+
 class RaySensor:
     """A world-aligned Halton ray sensor on a static model: ``read(origin_m, rng) -> Reading``.
 
-    Holds its own ``MjData`` (geom poses at ``qpos0``) and the direction/result buffers, so a
-    reading costs one ``mj_multiRay`` call and a few vector operations.
+    Holds its own ``MjData`` (geom poses at ``qpos0``) and the direction/result buffers. A reading
+    is ``mj_multiRay`` over the octant broad phase (``OctantCull``; ``cull=False``: one plain call)
+    and a few vector operations.
     """
 
-    def __init__(self, model: mujoco.MjModel, cfg: SensorConfig = DEFAULT_SENSOR, exclude_body: int = -1):
+    def __init__(self, model: mujoco.MjModel, cfg: SensorConfig = DEFAULT_SENSOR, exclude_body: int = -1,
+                 cull: bool = True):
         if not -1 <= exclude_body < model.nbody:
             raise ValueError(f"exclude_body {exclude_body} is not a body of the model (nbody={model.nbody})")
         self.model, self.cfg, self.exclude_body = model, cfg, int(exclude_body)
@@ -158,12 +221,17 @@ class RaySensor:
         self._vec = np.ascontiguousarray(self.dirs).ravel().copy()
         self._dist = np.empty(cfg.n_rays)
         self._geomid = np.empty(cfg.n_rays, dtype=np.int32)
+        self._cull = OctantCull(model, self.data, self.dirs) if cull else None
 
     def read(self, origin_m, rng: np.random.Generator | None = None) -> Reading:
         """A reading from ``origin_m`` (3,) world frame; ``rng`` draws the noise (needed if noise_std > 0)."""
         o = check_origin(origin_m)
-        raw = multi_ray_raw(self.model, self.data, o, self._vec, self._dist, self._geomid,
-                            self.cfg.max_range_m, self.exclude_body)
+        if self._cull is not None:
+            raw = self._cull.cast(self.model, self.data, o, self._dist, self._geomid, self.cfg.max_range_m,
+                                  self.exclude_body)
+        else:
+            raw = multi_ray_raw(self.model, self.data, o, self._vec, self._dist, self._geomid,
+                                self.cfg.max_range_m, self.exclude_body)
         distance, hit = finalize(raw, self.cfg, rng)
         return Reading(origin_m=o, dirs=self.dirs, distance_m=distance, hit=hit)
 

@@ -89,6 +89,29 @@ def test_cpu_matches_analytic_ray_primitives(world):
         np.testing.assert_array_equal(reading.hit, expected < MAX_RANGE_M)
 
 
+def test_octant_cull_is_exact_against_plain_multiray_and_mj_ray():
+    """The octant broad phase changes no ray: distances and geom ids equal one plain mj_multiRay
+    call, and ``mj_ray`` ray by ray, from origins inside rotated boxes' AABBs and on AABB faces."""
+    world = rotated_world(5)
+    model = compile_world(world)
+    culled, plain = RaySensor(model), RaySensor(model, cull=False)
+    lo, hi = culled._cull.lo, culled._cull.hi
+    origins = list(free_points(world, 30, seed=6, margin_m=0.01))
+    origins += [np.array([lo[g, 0], 0.5 * (lo[g, 1] + hi[g, 1]), hi[g, 2]]) for g in range(0, 30, 3)]
+    origins = [o for o in origins if sdf_primitives(o[None], world.primitives)[0] > 1e-3]
+    gid = np.zeros(1, dtype=np.int32)
+    for origin in origins:
+        a, b = culled.read(origin), plain.read(origin)
+        np.testing.assert_array_equal(a.distance_m, b.distance_m)
+        np.testing.assert_array_equal(culled.geom_ids(), plain.geom_ids())
+        for i in range(0, 1024, 97):
+            d = mujoco.mj_ray(model, culled.data, origin, culled.dirs[i], None, 1, -1, gid)
+            assert culled.geom_ids()[i] == gid[0]
+            assert a.distance_m[i] == pytest.approx(min(d, MAX_RANGE_M) if d >= 0 else MAX_RANGE_M, abs=1e-12)
+    np.testing.assert_array_equal(culled.data.geom_xpos, plain.data.geom_xpos)  # poses restored
+    assert len(origins) > 30
+
+
 def test_cast_rays_equals_sensor_read():
     world = sphere_box(40, 2)
     model = compile_world(world)

@@ -1,0 +1,128 @@
+"""Batch-1 CPU inference of a ``HaltonDirectionNet`` in NumPy: the closed-loop query path.
+
+PyTorch spends most of a batch-1 query on per-operator overhead (about 40 small operators, see
+``results/benchmarks.md``). This module copies the trained weights once into float32 arrays and
+runs the same function with a handful of NumPy calls per layer:
+
+- LayerNorm without affine is (y - mean(y)) / sqrt(var(y) + eps). The mean is linear in the input,
+  so it is folded into the weights: W' = W - 1 mean_rows(W), b' = b - mean(b) give y' = y - mean(y)
+  exactly, and each layer is one mat-vec, one bias add, one dot product and one scale.
+- The LSTM (PyTorch gate order i, f, g, o) is one mat-vec of [W_ih | W_hh] with [x; h].
+- Decoding is ``networks.decode_topk``: softmax, the k most probable directions, their
+  probability-weighted sum, normalised.
+
+It is a second implementation of ``HaltonDirectionNet.forward`` for one sample, so
+``tests/test_npnet.py`` holds it to the PyTorch outputs (logits, LSTM state, influence, decoded
+direction) for every architecture. Shapes: rays (n,) metres, goal x_g - x (3,) metres, world frame.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+from torch import nn
+
+LN_EPS = 1e-5  # torch.nn.LayerNorm default, as the trained model used
+
+
+class NpState(NamedTuple):
+    """LSTM state (h, c), each (hidden,) float32."""
+
+    h: np.ndarray
+    c: np.ndarray
+
+
+class NpOutput(NamedTuple):
+    logits: np.ndarray                 # (n,)
+    state: NpState | None
+    lstm_influence: float | None
+
+
+def _f32(t: torch.Tensor) -> np.ndarray:
+    return np.ascontiguousarray(t.detach().cpu().numpy(), dtype=np.float32)
+
+
+def centred_layers(stack: nn.Sequential) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(W', b') per Linear of a ``hidden_stack``, with the following LayerNorm's mean folded in."""
+    out = []
+    for m in stack:
+        if isinstance(m, nn.Linear):
+            w, b = _f32(m.weight).astype(np.float64), _f32(m.bias).astype(np.float64)
+            out.append((np.ascontiguousarray(w - w.mean(axis=0), dtype=np.float32),
+                        (b - b.mean()).astype(np.float32)))
+    return out
+
+
+def run_stack(x: np.ndarray, layers: list[tuple[np.ndarray, np.ndarray]], slope: float) -> np.ndarray:
+    """Linear -> LayerNorm(no affine) -> LeakyReLU per centred layer; x (in,) -> (out,) float32."""
+    for w, b in layers:
+        y = w @ x
+        y += b
+        y *= np.float32(1.0 / np.sqrt(float(np.dot(y, y)) / len(y) + LN_EPS))
+        x = np.maximum(y, slope * y)
+    return x
+
+
+class NumpyNet:
+    """``HaltonDirectionNet`` for one sample at a time; ``step`` carries the LSTM state explicitly."""
+
+    def __init__(self, model: nn.Module):
+        cfg = model.cfg
+        self.cfg, self.slope = cfg, np.float32(cfg.leaky_slope)
+        self.directions = _f32(model.directions).astype(np.float64)
+        self.ray, self.goal = centred_layers(model.ray_encoder), centred_layers(model.goal_encoder)
+        self.pre, self.post = centred_layers(model.bottleneck_pre), centred_layers(model.bottleneck_post)
+        self.decoder = centred_layers(model.decoder)
+        self.head_w, self.head_b = _f32(model.head.weight), _f32(model.head.bias)
+        self.lstm = None
+        if model.lstm is not None:
+            lstm = model.lstm
+            self.lstm = (np.ascontiguousarray(np.hstack([_f32(lstm.weight_ih_l0), _f32(lstm.weight_hh_l0)])),
+                         _f32(lstm.bias_ih_l0) + _f32(lstm.bias_hh_l0))
+
+    def features(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``networks.encode_rays`` / ``encode_goal`` for one sample: (n,) d / L and (4,)."""
+        L = self.cfg.max_range_m
+        r = np.nan_to_num(np.asarray(rays_m, np.float32), nan=L, posinf=L, neginf=0.0)
+        r = np.clip(r, 0.0, L) / np.float32(L)
+        g = np.asarray(rel_goal_m, np.float32)
+        d = float(np.sqrt(np.dot(g, g)))
+        scaled = d / (2 * L) if d <= L else 1.0 / (1.0 + np.exp(-2.0 * (d - L) / L))
+        return r.astype(np.float32), np.append(g / max(d, 1e-9), np.float32(scaled)).astype(np.float32)
+
+    def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray, state: NpState | None = None) -> NpOutput:
+        """Logits (n,) from one reading; for the RNN also the next state and the LSTM influence."""
+        r, g = self.features(rays_m, rel_goal_m)
+        x = run_stack(np.concatenate([run_stack(r, self.ray, self.slope),
+                                      run_stack(g, self.goal, self.slope)]), self.pre, self.slope)
+        influence = None
+        if self.lstm is not None:
+            x, state, influence = self._residual_lstm(x, state)
+        x = run_stack(run_stack(x, self.post, self.slope), self.decoder, self.slope)
+        logits = self.head_w @ x
+        logits += self.head_b
+        return NpOutput(logits, state, influence)
+
+    def _residual_lstm(self, x: np.ndarray, state: NpState | None) -> tuple[np.ndarray, NpState, float]:
+        w, b = self.lstm
+        hid = len(b) // 4
+        if state is None:
+            state = NpState(np.zeros(hid, np.float32), np.zeros(hid, np.float32))
+        z = w @ np.concatenate([x, state.h])
+        z += b
+        s = 1.0 / (1.0 + np.exp(-z))                     # i, f, (g), o gates
+        c = s[hid:2 * hid] * state.c + s[:hid] * np.tanh(z[2 * hid:3 * hid])
+        h = s[3 * hid:] * np.tanh(c)
+        ny = float(np.sqrt(np.dot(h, h)))
+        influence = ny / max(float(np.sqrt(np.dot(x, x))) + ny, 1e-12)
+        return x + h, NpState(h, c), influence
+
+    def decode(self, logits: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """(unit direction (3,) float64, probs (n,) float32) as ``networks.decode_topk``."""
+        e = np.exp(logits - logits.max())
+        probs = e / e.sum()
+        top = np.argpartition(probs, len(probs) - k)[-k:]
+        d = probs[top].astype(np.float64) @ self.directions[top]
+        return d / max(np.linalg.norm(d), 1e-12), probs

@@ -1,0 +1,78 @@
+"""planner.npnet: the NumPy batch-1 query path equals the PyTorch network it was copied from."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from planner.networks import HaltonDirectionNet, LearnedDirection, network_config
+from planner.npnet import NumpyNet, centred_layers, run_stack
+from sim.halton import halton_directions
+
+torch.set_num_threads(1)
+
+
+def make(arch: str, seed: int = 0) -> HaltonDirectionNet:
+    torch.manual_seed(seed)
+    net = HaltonDirectionNet(network_config(arch), halton_directions(1024)).eval()
+    with torch.no_grad():  # non-trivial biases, so that folding the LayerNorm mean is exercised
+        for name, p in net.named_parameters():
+            if name.endswith("bias"):
+                p.uniform_(-0.5, 0.5)
+    return net
+
+
+def inputs(t: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    rays = rng.uniform(0.0, 12.0, (t, 1024)).astype(np.float32)
+    rays[:, :7] = [np.inf, np.nan, 0.0, 10.0, 25.0, -1.0, 3.0]    # misses, NaN, clipping
+    goal = rng.uniform(-15.0, 15.0, (t, 3)).astype(np.float32)     # both branches of D(d, L)
+    goal[0] = [0.0, 0.0, 0.0]                                      # at the goal: zero unit vector
+    return rays, goal
+
+
+def test_centred_stack_equals_linear_layernorm_leakyrelu():
+    net = make("ffn")
+    x = torch.rand(1, 1024)
+    with torch.no_grad():
+        ref = net.ray_encoder(x)[0].numpy()
+    got = run_stack(x[0].numpy(), centred_layers(net.ray_encoder), np.float32(net.cfg.leaky_slope))
+    np.testing.assert_allclose(got, ref, atol=2e-5)
+
+
+@pytest.mark.parametrize("arch", ["ffn", "sffn", "rnn"])
+def test_numpy_net_matches_torch_over_a_sequence(arch):
+    net, rays, goal = make(arch), *inputs(6)
+    fast = NumpyNet(net)
+    with torch.no_grad():
+        ref = net(torch.from_numpy(rays)[None], torch.from_numpy(goal)[None]) if net.cfg.recurrent \
+            else net(torch.from_numpy(rays), torch.from_numpy(goal))
+    logits = ref.logits[0] if net.cfg.recurrent else ref.logits
+    state = None
+    for t in range(len(rays)):
+        out = fast.step(rays[t], goal[t], state)
+        state = out.state
+        np.testing.assert_allclose(out.logits, logits[t].numpy(), atol=1e-4, rtol=1e-4)
+        direction, probs = fast.decode(out.logits, 50)
+        ref_dir, ref_probs = net.decode(logits[t:t + 1], 50)
+        np.testing.assert_allclose(probs, ref_probs[0].numpy(), atol=1e-6)
+        np.testing.assert_allclose(direction, ref_dir[0].numpy(), atol=1e-5)
+        if net.cfg.recurrent:
+            assert out.lstm_influence == pytest.approx(float(ref.lstm_influence[0, t]), abs=1e-5)
+        else:
+            assert out.state is None and out.lstm_influence is None
+    if net.cfg.recurrent:
+        np.testing.assert_allclose(state.h, ref.state[0][0, 0].numpy(), atol=1e-5)
+        np.testing.assert_allclose(state.c, ref.state[1][0, 0].numpy(), atol=1e-5)
+
+
+def test_learned_direction_engines_agree_and_reject_unknown():
+    net, (rays, goal) = make("rnn", 3), inputs(4, seed=1)
+    a, b = LearnedDirection(net, engine="numpy"), LearnedDirection(net, engine="torch")
+    for t in range(4):
+        sa, sb = a.step(rays[t], goal[t]), b.step(rays[t], goal[t])
+        np.testing.assert_allclose(sa.direction, sb.direction, atol=1e-5)
+        assert sa.lstm_influence == pytest.approx(sb.lstm_influence, abs=1e-5)
+    with pytest.raises(ValueError, match="engine"):
+        LearnedDirection(net, engine="tensorrt")
