@@ -268,3 +268,32 @@ def test_query_times_are_the_planner_steps():
     assert r.outcome is Outcome.TIMEOUT and r.steps == 3 and len(r.query_s) == 3
     assert r.query_ms_mean >= 2.0 and r.query_ms_p95 >= 2.0
     np.testing.assert_array_equal(r.positions_m, np.tile([2.0, 2.0, 2.0], (4, 1)))
+
+
+U_BACK_X, U_DEPTH_M, U_WIDTH_M = 6.0, 2.0, 3.0           # back wall plane, arm length, opening
+U_START, U_GOAL = np.array([U_BACK_X - 1.0, 5.0, 5.0]), np.array([8.5, 5.0, 5.0])
+
+
+@pytest.fixture(scope="module")
+def u_trap() -> Scene:
+    """A U-shaped trap: a 3 x 3 m back wall across the start -> goal line and two 2 m side arms
+    (0.2 m thick), open towards the start and above and below. The start sits inside the U."""
+    c, h, x0, t = 5.0, U_WIDTH_M, U_BACK_X - U_DEPTH_M, 0.2
+    prims = (Box((U_BACK_X, c, c), (t, h, h)),
+             Box((0.5 * (x0 + U_BACK_X), c - h / 2, c), (U_DEPTH_M, t, h)),
+             Box((0.5 * (x0 + U_BACK_X), c + h / 2, c), (U_DEPTH_M, t, h)))
+    world = World("u_trap", (-0.2,) * 3, (10.2,) * 3, (*prims, *boundary_walls(-0.2, 10.2, 0.2)),
+                  meta={"n_walls": 6})
+    return Scene(WorldSpec("mjcf", "u_trap"), world, (), compute_esdf(world))
+
+
+@pytest.mark.parametrize("learned", ["ffn", "sffn"])
+def test_shipped_learned_planner_escapes_a_u_trap_that_stops_the_baseline(u_trap, learned):
+    base = _fly(u_trap, "baseline", "pointmass", U_START, U_GOAL, max_steps=600)
+    assert base.outcome is Outcome.TIMEOUT
+    assert base.positions_m[:, 0].max() < U_BACK_X - 0.1           # pinned against the back wall
+    assert np.linalg.norm(base.positions_m[-1] - U_GOAL) > 2.5
+    r = _fly(u_trap, learned, "pointmass", U_START, U_GOAL, max_steps=600)
+    assert r.outcome is Outcome.SUCCESS and r.min_clearance_m > 0.0
+    assert np.linalg.norm(r.positions_m[-1] - U_GOAL) < TOL
+    assert np.abs(r.positions_m[:, 1:] - 5.0).max() > U_WIDTH_M / 2   # left the U around an edge
