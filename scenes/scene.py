@@ -99,8 +99,8 @@ def source_fingerprint(spec: WorldSpec) -> str | None:
 
 
 def _cache_key(spec: WorldSpec, params: dict) -> str:
-    blob = json.dumps({"spec": asdict(spec), "params": params, "code": code_version(scan=spec.kind == "scan")}, sort_keys=True,
-                      default=str)
+    code = code_version(scan=spec.kind == "scan")
+    blob = json.dumps({"spec": asdict(spec), "params": params, "code": code}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -210,4 +210,5 @@ def load_scene(world: str | WorldSpec, data_dir: str | None = None, keepout=None
     esdf = _as_stored(compute_esdf(w, field_cfg))
     if use_cache and not path.is_dir():
         _save(path, w, hulls, esdf, build_spec(w, hulls))
-    return Scene(spec, w, hulls, esdf, path if use_cache else None, time.perf_counter() - t0, False, field_cfg)
+    return Scene(spec, w, hulls, esdf, path if use_cache else None, time.perf_counter() - t0, False,
+                 field_cfg)

@@ -141,7 +141,8 @@ def train_round(model, opt, ch: Chunks, cfg: DaggerConfig, gen: torch.Generator,
             loss = masked_bce(model, ch, perm[s:s + cfg.batch_chunks], device)
             opt.zero_grad(set_to_none=True)
             loss.backward()
-            torch.nn.utils.clip_grad_norm_([p for p in model.parameters() if p.requires_grad], cfg.grad_clip_norm)
+            trained = [p for p in model.parameters() if p.requires_grad]
+            torch.nn.utils.clip_grad_norm_(trained, cfg.grad_clip_norm)
             opt.step()
             losses.append(float(loss))
     return float(np.mean(losses)) if losses else float("nan")
@@ -178,8 +179,10 @@ def run_dagger(cfg: DaggerConfig) -> list[dict]:
     rnn.to(device)
     for r in range(cfg.rounds):
         if r > 0:
-            rollouts += collect(out, world_list(cfg, cfg.worlds_per_round, 1000 * r), cfg, f"round {r} rollouts (rnn)")
-        train_loss = train_round(rnn, opt, Chunks(rollouts, rnn.directions, cfg.rollout.chunk_len), cfg, gen, device)
+            new = world_list(cfg, cfg.worlds_per_round, 1000 * r)
+            rollouts += collect(out, new, cfg, f"round {r} rollouts (rnn)")
+        chunks = Chunks(rollouts, rnn.directions, cfg.rollout.chunk_len)
+        train_loss = train_round(rnn, opt, chunks, cfg, gen, device)
         rnn_val = evaluate_bce(rnn, val, device)
         rec = {"round": r, "rollouts": len(rollouts), "train_bce": train_loss, "val_bce_rnn": rnn_val,
                "val_bce_ffn": ffn_val, "loss_ratio": rnn_val / ffn_val}

@@ -44,7 +44,8 @@ class RecordingPlanner:
         return self.planner.step(obs)
 
 
-def rollout_world(world: str, seed: int, direction_source, cfg: RolloutConfig = RolloutConfig()) -> dict | None:
+def rollout_world(world: str, seed: int, direction_source,
+                  cfg: RolloutConfig = RolloutConfig()) -> dict | None:
     """One labelled rollout in ``world``; None if no start/goal pair meets the protocol.
 
     Returns ``rays_m`` (T, n) float16, ``rel_goal_m`` (T, 3), ``label_dir`` (T, 3) unit,

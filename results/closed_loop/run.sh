@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
-# Regenerates results/closed_loop/*.csv: baseline vs expert, point mass, random protocol (paper protocol b),
-# 100 episodes on sphere_box:120 (episode i flies world seed i). Resumable: re-running skips done rows.
+# Regenerates results/closed_loop/*.csv and table.md: every planner, point mass, random protocol
+# (paper protocol b), 100 episodes per world (episode i flies world seed i), on sphere_box:120 and
+# planes:50. Resumable: re-running skips done rows. WORLDS, PLANNERS, JOBS override the defaults.
+# Learned planners use the shipped weights (planner/weights/*.pt); missing ones are skipped.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-for p in baseline expert; do
-  python -m sim.evaluate --world sphere_box:120 --planner "$p" --dynamics pointmass --protocol random \
-    --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/closed_loop/sb120_random_${p}_pointmass.csv"
+for w in ${WORLDS:-sphere_box:120 planes:50}; do
+  tag="${w/sphere_box:/sb}"; tag="${tag/planes:/planes}"
+  for p in ${PLANNERS:-baseline expert ffn sffn rnn}; do
+    case "$p" in baseline|expert) ;; *) [ -f "planner/weights/$p.pt" ] || continue ;; esac
+    python -m sim.evaluate --world "$w" --planner "$p" --dynamics pointmass --protocol random \
+      --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/closed_loop/${tag}_random_${p}_pointmass.csv"
+  done
 done
-# Learned planners from the shipped weights (planner/weights/*.pt), same 100 episodes.
-for p in ${LEARNED:-ffn rnn sffn}; do
-  [ -f "planner/weights/$p.pt" ] || continue
-  python -m sim.evaluate --world sphere_box:120 --planner "$p" --dynamics pointmass --protocol random \
-    --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/closed_loop/sb120_random_${p}_pointmass.csv"
-done
-python -m sim.report table results/closed_loop/sb120_random_*_pointmass.csv --out results/closed_loop/table.md
+python -m sim.report table results/closed_loop/*_random_*_pointmass.csv --out results/closed_loop/table.md
