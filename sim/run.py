@@ -99,8 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rec = result_record(cfg, episode, result)
     print(f"{rec['outcome'].upper()}: {cfg.planner}/{cfg.dynamics} in {rec['world']} after "
-          f"{rec['steps']} steps ({rec['sim_time_s']:.2f} s sim), path {rec['path_length_m']:.2f} m, min clearance "
-          f"{rec['min_clearance_m']:.2f} m, query {rec['query_ms_mean']:.3f} ms mean / "
+          f"{rec['steps']} steps ({rec['sim_time_s']:.2f} s sim), path {rec['path_length_m']:.2f} m, "
+          f"min clearance {rec['min_clearance_m']:.2f} m, query {rec['query_ms_mean']:.3f} ms mean / "
           f"{rec['query_ms_p95']:.3f} ms p95" + (f"; log {log_path}" if log_path else ""))
     print(json.dumps(rec | {"log": str(log_path) if log_path else None}))
     return 0
