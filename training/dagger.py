@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from planner.checkpoint import CheckpointError, load_model, save_checkpoint
@@ -80,6 +81,7 @@ def _rollout_job(job: tuple) -> dict | None:
     """Worker: one rollout with the model at ``ckpt``; None if no valid episode in that world."""
     ckpt, world, seed, cfg = job
     torch.set_num_threads(1)
+    threadpool_limits(1, user_api="blas")   # one process per core: no intra-op threads
     model, _ = load_model(ckpt)
     return rollout_world(world, seed, LearnedDirection(model), cfg)
 
