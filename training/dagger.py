@@ -10,7 +10,9 @@ Two stages, as the paper and rmp_dl ``rnn.yml``:
    Round 0 is rolled out by the FFN, every later round by the current RNN.
 
 The logged metric is the paper's: validation BCE of the RNN / validation BCE of the reference FFN
-on the DAgger validation rollouts; below 1.0 means the memory helps.
+on the DAgger validation rollouts; below 1.0 means the memory helps. ``--out`` holds the last
+round, ``<out>.best.pt`` the round of lowest validation BCE (at small scale the LSTM overfits the
+aggregated rollouts within a few rounds, so the last round is not always the one to ship).
 
 Chunks start from a zero LSTM state (truncated back-propagation); closed-loop inference resets the
 state once per episode. The LSTM's output-gate bias starts at -4 so that x + LSTM(x) starts close to
@@ -146,7 +148,7 @@ def train_round(model, opt, ch: Chunks, cfg: DaggerConfig, gen: torch.Generator,
             trained = [p for p in model.parameters() if p.requires_grad]
             torch.nn.utils.clip_grad_norm_(trained, cfg.grad_clip_norm)
             opt.step()
-            losses.append(float(loss))
+            losses.append(loss.item())
     return float(np.mean(losses)) if losses else float("nan")
 
 
@@ -190,8 +192,10 @@ def run_dagger(cfg: DaggerConfig) -> list[dict]:
                "val_bce_ffn": ffn_val, "loss_ratio": rnn_val / ffn_val}
         history.append(rec)
         print(json.dumps(rec), flush=True)
-        save_checkpoint(out, rnn.cpu(), dagger_config=_plain(cfg), round=r, metrics_history=history,
-                        init_checkpoint=str(cfg.init))
+        meta = dict(dagger_config=_plain(cfg), round=r, metrics_history=history, init_checkpoint=str(cfg.init))
+        save_checkpoint(out, rnn.cpu(), **meta)
+        if rnn_val <= min(h["val_bce_rnn"] for h in history):   # model selection on validation
+            save_checkpoint(out.with_suffix(".best.pt"), rnn, **meta)
         rnn.to(device)
     return history
 

@@ -18,7 +18,8 @@ for net in ffn sffn; do
   src="$RUN/$net.best.pt"; [ -f "$src" ] || src="$RUN/$net.pt"
   [ -f "$src" ] && python -m training.ship "$src" --out "$OUT/$net.pt" | tail -n 2
 done
-[ -f "$RUN/rnn.pt" ] && python -m training.ship "$RUN/rnn.pt" --out "$OUT/rnn.pt" | tail -n 2
+src="$RUN/rnn.best.pt"; [ -f "$src" ] || src="$RUN/rnn.pt"
+[ -f "$src" ] && python -m training.ship "$src" --out "$OUT/rnn.pt" | tail -n 2
 for f in ffn.log sffn.log dagger.log pipeline.log; do
   [ -f "$RUN/$f" ] && tail -c 2000000 "$RUN/$f" | tr '\r' '\n' | grep -v "it/s\]$\|rollout/s\]$" > "$OUT/$f"
 done

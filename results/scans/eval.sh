@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# Regenerates results/scans/eval_*.csv and eval_table.md: zero-shot transfer to the scanned worlds.
+# Every planner, point mass, random protocol (episode i = seed i), RUNS episodes per world and
+# planner (issue #4 asks for 100; resumable, so a larger RUNS extends the same files). Needs
+# SCAN_DATA_DIR for the first (converting) load of each scan. PLANNERS, WORLDS, JOBS override.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+for w in ${WORLDS:-sun3d bundlefusion_apt0}; do
+  for p in ${PLANNERS:-baseline ffn rnn sffn}; do
+    python -m sim.evaluate --world "$w" --planner "$p" --dynamics pointmass --protocol random \
+      --runs "${RUNS:-100}" --seed 0 --jobs "${JOBS:-2}" --out "results/scans/eval_${w}_${p}_pointmass.csv"
+  done
+done
+python -m sim.report table results/scans/eval_*_pointmass.csv --out results/scans/eval_table.md
