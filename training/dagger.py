@@ -192,7 +192,8 @@ def run_dagger(cfg: DaggerConfig) -> list[dict]:
                "val_bce_ffn": ffn_val, "loss_ratio": rnn_val / ffn_val}
         history.append(rec)
         print(json.dumps(rec), flush=True)
-        meta = dict(dagger_config=_plain(cfg), round=r, metrics_history=history, init_checkpoint=str(cfg.init))
+        meta = dict(dagger_config=_plain(cfg), round=r, metrics_history=history,
+                    init_checkpoint=str(cfg.init))
         save_checkpoint(out, rnn.cpu(), **meta)
         if rnn_val <= min(h["val_bce_rnn"] for h in history):   # model selection on validation
             save_checkpoint(out.with_suffix(".best.pt"), rnn, **meta)
