@@ -74,12 +74,13 @@ def meshed(world: World, subdivisions: int = 2) -> World:
 
 
 def time_cpu(model: mujoco.MjModel, origins: np.ndarray, cfg: SensorConfig,
-             repeats: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """Per-reading (thread CPU, wall) times (s) of ``RaySensor.read`` (best of ``repeats`` passes).
+             repeats: int = 3, cull: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Per-reading (thread CPU, wall) times (s) of ``RaySensor.read`` (best of ``repeats`` passes),
+    with the octant broad phase (``cull``, the default sensor) or one plain ``mj_multiRay`` call.
 
     Thread CPU time is the figure to quote on a shared machine: it ignores time descheduled.
     """
-    sensor = RaySensor(model, cfg)
+    sensor = RaySensor(model, cfg, cull=cull)
     cpu, wall = np.full(len(origins), np.inf), np.full(len(origins), np.inf)
     for _ in range(repeats):
         for i, o in enumerate(origins):
@@ -92,12 +93,15 @@ def time_cpu(model: mujoco.MjModel, origins: np.ndarray, cfg: SensorConfig,
 
 def report_cpu(label: str, world: World, cfg: SensorConfig, n: int, rng: np.random.Generator) -> None:
     model = compile_world(world)
-    cpu, wall = time_cpu(model, free_positions(world, n, rng), cfg)
+    origins = free_positions(world, n, rng)
     faces = sum(len(m.faces) for m in world.meshes)
-    ms = 1e3 * cpu
-    print(f"CPU  {label:34s} ngeom={model.ngeom:4d} faces={faces:7d}  ms/read ({cfg.n_rays} rays, 1 thread):"
-          f" cpu mean {ms.mean():.3f} median {np.median(ms):.3f} p95 {np.percentile(ms, 95):.3f}"
-          f" | wall median {1e3 * np.median(wall):.3f}")
+    for cull in (True, False):
+        cpu, wall = time_cpu(model, origins, cfg, cull=cull)
+        ms = 1e3 * cpu
+        print(f"CPU  {label:34s} {'octant cull' if cull else 'plain call ':11s} ngeom={model.ngeom:4d} "
+              f"faces={faces:7d}  ms/read ({cfg.n_rays} rays, 1 thread): cpu mean {ms.mean():.3f} "
+              f"median {np.median(ms):.3f} p95 {np.percentile(ms, 95):.3f} | wall median "
+              f"{1e3 * np.median(wall):.3f}")
 
 
 def _rate(fn, origins, repeats: int = 3) -> tuple[float, float]:
