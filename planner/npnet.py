@@ -85,12 +85,13 @@ class NumpyNet:
     def features(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``networks.encode_rays`` / ``encode_goal`` for one sample: (n,) d / L and (4,)."""
         L = self.cfg.max_range_m
-        r = np.nan_to_num(np.asarray(rays_m, np.float32), nan=L, posinf=L, neginf=0.0)
-        r = np.clip(r, 0.0, L) / np.float32(L)
+        # maximum keeps NaN and maps -inf to 0; fmin then maps NaN and +inf to L: min(d, L) / L
+        r = np.fmin(np.maximum(np.asarray(rays_m, np.float32), np.float32(0.0)), np.float32(L))
+        r *= np.float32(1.0 / L)
         g = np.asarray(rel_goal_m, np.float32)
         d = float(np.sqrt(np.dot(g, g)))
         scaled = d / (2 * L) if d <= L else 1.0 / (1.0 + np.exp(-2.0 * (d - L) / L))
-        return r.astype(np.float32), np.append(g / max(d, 1e-9), np.float32(scaled)).astype(np.float32)
+        return r, np.append(g / max(d, 1e-9), np.float32(scaled)).astype(np.float32)
 
     def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray, state: NpState | None = None) -> NpOutput:
         """Logits (n,) from one reading; for the RNN also the next state and the LSTM influence."""
