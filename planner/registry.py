@@ -18,7 +18,9 @@ PlannerFactory = Callable[..., "Planner"]
 
 PLANNERS: dict[str, PlannerFactory] = {}
 AVAILABLE: dict[str, Callable[[], bool]] = {}  # name -> "can this planner run here?"
-BEST_ORDER = ("rnn", "ffn", "sffn", "baseline")  # best_available_planner ranking (paper results)
+# best_available_planner ranking: measured success of the shipped weights on sphere_box:120 and
+# planes:50 (results/closed_loop/table.md; the paper ranks rnn first, ours is not trained to its scale)
+BEST_ORDER = ("sffn", "ffn", "rnn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned")
 
 
