@@ -29,6 +29,12 @@ def weights_path(name: str) -> Path:
     return Path(os.environ.get("PLANNER_WEIGHTS_DIR", WEIGHTS_DIR)) / f"{name}.pt"
 
 
+def limit_threads(n: int) -> None:
+    """Limit this process's torch intra-op and BLAS (NumPy) threads to ``n``."""
+    torch.set_num_threads(n)
+    threadpool_limits(n, user_api="blas")
+
+
 def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_k: int | None = None,
                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
                     rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
@@ -42,8 +48,7 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_
     the query path (``LearnedDirection``): ``"numpy"`` (default, fastest at batch 1) or ``"torch"``.
     """
     if threads is not None:
-        torch.set_num_threads(threads)
-        threadpool_limits(threads, user_api="blas")
+        limit_threads(threads)
     model, _ = load_model(checkpoint or weights_path(name), expect_arch=name)
     return RmpPlanner(name, LearnedDirection(model, top_k, engine), obstacle=obstacle, goal=goal, rmp=rmp)
 

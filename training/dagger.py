@@ -31,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from planner.checkpoint import CheckpointError, load_model, save_checkpoint
+from planner.learned import limit_threads
 from planner.networks import HaltonDirectionNet, LearnedDirection, network_config
 from training.labels import bce_loss, label_indices
 from training.rollouts import RolloutConfig, chunk_rollouts, rollout_world
@@ -82,8 +82,7 @@ def rnn_from_ffn(ffn: HaltonDirectionNet, out_gate_bias: float) -> HaltonDirecti
 def _rollout_job(job: tuple) -> dict | None:
     """Worker: one rollout with the model at ``ckpt``; None if no valid episode in that world."""
     ckpt, world, seed, cfg = job
-    torch.set_num_threads(1)
-    threadpool_limits(1, user_api="blas")   # one process per core: no intra-op threads
+    limit_threads(1)   # one process per core: no intra-op threads
     model, _ = load_model(ckpt)
     return rollout_world(world, seed, LearnedDirection(model), cfg)
 

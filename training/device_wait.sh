@@ -14,12 +14,10 @@ while [ $(( $(date +%s) - t0 )) -lt "$limit" ] && [ ! -f "$RUN/pipeline.done" ];
   echo "[$(( $(date +%s) - t0 )) s] ${line:0:200}"
 done
 [ -f "$RUN/pipeline.done" ] && echo "pipeline finished: $(cat "$RUN/pipeline.done")"
-for net in ffn sffn; do
+for net in ffn sffn rnn; do  # the checkpoint of lowest validation loss where there is one
   src="$RUN/$net.best.pt"; [ -f "$src" ] || src="$RUN/$net.pt"
   [ -f "$src" ] && python -m training.ship "$src" --out "$OUT/$net.pt" | tail -n 2
 done
-src="$RUN/rnn.best.pt"; [ -f "$src" ] || src="$RUN/rnn.pt"
-[ -f "$src" ] && python -m training.ship "$src" --out "$OUT/rnn.pt" | tail -n 2
 for f in ffn.log sffn.log dagger.log pipeline.log; do
   [ -f "$RUN/$f" ] && tail -c 2000000 "$RUN/$f" | tr '\r' '\n' | grep -v "it/s\]$\|rollout/s\]$" > "$OUT/$f"
 done
