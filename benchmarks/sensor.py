@@ -102,6 +102,9 @@ def report_cpu(label: str, world: World, cfg: SensorConfig, n: int, rng: np.rand
               f"faces={faces:7d}  ms/read ({cfg.n_rays} rays, 1 thread): cpu mean {ms.mean():.3f} "
               f"median {np.median(ms):.3f} p95 {np.percentile(ms, 95):.3f} | wall median "
               f"{1e3 * np.median(wall):.3f}")
+    cull = RaySensor(model, cfg)._cull
+    kept = np.mean([[m.sum() for m in cull.masks(o)] for o in origins])
+    print(f"CPU  {label:34s} octant cull keeps {kept:.1f} of {model.ngeom} geoms per octant call (mean)")
 
 
 def _rate(fn, origins, repeats: int = 3) -> tuple[float, float]:

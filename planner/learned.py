@@ -42,8 +42,7 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_
     """Planner ``name`` from ``checkpoint`` (default: the shipped weights); raises CheckpointError.
 
     Batch-1 inference gains nothing from intra-op threads and loses much to oversubscription when
-    several episodes run side by side (a 1024x1024 mat-vec on a busy 2-core machine: 1.0 ms on one
-    BLAS thread, 4.6 ms on two), so by default this limits the process's torch and BLAS threads
+    several episodes run side by side, so by default this limits the process's torch and BLAS threads
     to 1 (the paper's single-thread query); ``threads=None`` leaves them alone. ``engine`` picks
     the query path (``LearnedDirection``): ``"numpy"`` (default, fastest at batch 1) or ``"torch"``.
     """

@@ -36,6 +36,8 @@ def format_summary(s: LogSummary) -> str:
              f"clearance  min {_fmt(s.min_clearance_m, 'm')}",
              f"query      mean {_fmt(s.query_time_ms_mean, 'ms')}  p95 {_fmt(s.query_time_ms_p95, 'ms')}"
              f"  max {_fmt(s.query_time_ms_max, 'ms')}",
+             f"lstm       influence mean {_fmt(s.lstm_influence_mean, '')}"
+             f"  max {_fmt(s.lstm_influence_max, '')}",
              f"messages   {s.n_messages}"]
     width = max((len(t) for t in s.topics), default=0)
     lines += [f"  {t:<{width}}  {info.schema:<24} {info.count:>7}" for t, info in s.topics.items()]

@@ -101,6 +101,8 @@ class LogSummary:
     query_time_ms_mean: float
     query_time_ms_p95: float
     query_time_ms_max: float
+    lstm_influence_mean: float         # /planner/lstm_influence (RNN planners; NaN otherwise)
+    lstm_influence_max: float
     n_messages: int
     topics: dict[str, TopicInfo]
     metadata: dict[str, dict[str, str]]
@@ -301,6 +303,7 @@ def summarize(log: EpisodeLog) -> LogSummary:
     steps = np.diff(log.pose_m, axis=0)
     _, clearance = log.metric("clearance_m")
     _, query = log.metric("query_time_ms")
+    influence = log.scalars.get("/planner/lstm_influence", (None, np.array([])))[1]
     duration = log.t_last_s - log.t_first_s
     return LogSummary(
         path=log.path, recovered=log.recovered, warning=log.warning,
@@ -311,6 +314,8 @@ def summarize(log: EpisodeLog) -> LogSummary:
         query_time_ms_mean=_nan_stat(np.mean, query),
         query_time_ms_p95=_nan_stat(lambda v: np.percentile(v, 95), query),
         query_time_ms_max=_nan_stat(np.max, query),
+        lstm_influence_mean=_nan_stat(np.mean, influence),
+        lstm_influence_max=_nan_stat(np.max, influence),
         n_messages=sum(t.count for t in log.topics.values()),
         topics=log.topics, metadata=log.metadata)
 

@@ -21,9 +21,9 @@ Cost (``benchmarks/sensor.py``): ``mj_multiRay`` is O(rays x geoms). Per ray it 
 geom with a bounding-angle cull and a per-body bounding-sphere test, never descending a BVH across
 geoms; on sb120 (126 geoms) one plain 1024-ray call takes ~2.0 ms of an idle core. ``RaySensor``
 therefore casts through ``OctantCull``: eight calls, one per direction octant, each over the geoms
-whose AABB reaches into that octant (~27 of 126 on sb120), exact by construction. MuJoCo still
-spends ~4 ns per ray on every skipped geom, so the gain is ~1.5x, not the 4.6x fewer pairs.
-Spatial-cluster bodies and Morton-sorted geoms gained at most 10-15 % more and are not used.
+whose AABB reaches into that octant (about a fifth on sb120), exact by construction. MuJoCo
+still loops over every geom per ray to skip the culled ones, so the gain is ~1.5x
+(``results/benchmarks.md``).
 ``cutoff`` = max range lets MuJoCo drop geoms wholly beyond the range.
 """
 
@@ -161,8 +161,8 @@ class OctantCull:
     points p with s_k (p_k - o_k) >= 0, so a geom whose AABB has no such point cannot be hit by it:
     the cull is exact, never approximate (``tests/test_sensor.py`` compares every ray with
     ``mj_ray``). Culled geoms are moved beyond the cutoff in the sensor's private ``MjData`` for
-    the call (MuJoCo then skips them entirely) and restored after. This cuts the ray-geom pairs
-    MuJoCo tests by about 4x on sb120; see ``benchmarks/sensor.py``.
+    the call (MuJoCo then skips them entirely) and restored after; ``benchmarks/sensor.py`` prints
+    how many geoms each call keeps.
     """
 
     FAR_M = 1e9

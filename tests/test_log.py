@@ -179,6 +179,8 @@ def test_summary_values(episode):
     assert s.query_time_ms_mean == pytest.approx((N_STEPS + 1) / 2)
     assert s.query_time_ms_max == pytest.approx(N_STEPS)
     assert s.query_time_ms_p95 == pytest.approx(np.percentile(np.arange(1, N_STEPS + 1), 95))
+    assert s.lstm_influence_mean == pytest.approx((N_STEPS - 1) / 2 / N_STEPS)   # k / N, k = 0..N-1
+    assert s.lstm_influence_max == pytest.approx((N_STEPS - 1) / N_STEPS)
     assert {t: (i.schema, i.count) for t, i in s.topics.items()} == EXPECTED
 
 
