@@ -6,6 +6,7 @@
 #   TRAIN_S wall-clock cap per network (s; the last finished epoch's checkpoint is kept)
 #   ROUNDS, DAGGER_WORLDS, VAL_WORLDS  DAgger rounds, rollouts per round, validation rollouts
 #   DAGGER_S wall-clock cap on DAgger (s; the RNN checkpoint of the last finished round is kept)
+#   DAGGER_LR  DAgger learning rate (paper 1e-3)
 # Defaults are a CPU scale that finishes in well under an hour on 2 cores; the shipped weights'
 # model cards give the values used for them.
 set -euo pipefail
@@ -13,7 +14,7 @@ cd "$(dirname "$0")/.."
 OUT="${OUT:-runs/train}"; SEEDS="${SEEDS:-2}"; JOBS="${JOBS:-$(nproc)}"
 EPOCHS="${EPOCHS:-20}"; SAMPLES="${SAMPLES:-20000}"; BATCH="${BATCH:-256}"; TRAIN_S="${TRAIN_S:-0}"
 ROUNDS="${ROUNDS:-3}"; DAGGER_WORLDS="${DAGGER_WORLDS:-8}"; VAL_WORLDS="${VAL_WORLDS:-8}"
-DAGGER_S="${DAGGER_S:-0}"; STAGES="${STAGES:-data ffn dagger}"
+DAGGER_S="${DAGGER_S:-0}"; DAGGER_LR="${DAGGER_LR:-1e-3}"; STAGES="${STAGES:-data ffn dagger}"
 mkdir -p "$OUT"
 cap() {  # cap SECONDS CMD...: CMD stopped by SIGINT after SECONDS if > 0; a stop by the cap is not an error
   local s="$1"; shift
@@ -34,7 +35,7 @@ for stage in $STAGES; do
       init="$OUT/ffn.best.pt"; [ -f "$init" ] || init="$OUT/ffn.pt"
       cap "$DAGGER_S" python -m training.dagger --init "$init" --out "$OUT/rnn.pt" --rounds "$ROUNDS" \
         --initial-worlds "$((2 * DAGGER_WORLDS))" --worlds-per-round "$DAGGER_WORLDS" \
-        --val-worlds "$VAL_WORLDS" --jobs "$JOBS" 2>&1 | grep --line-buffered -v "rollout/s" | tee "$OUT/dagger.log" ;;
+        --val-worlds "$VAL_WORLDS" --lr "$DAGGER_LR" --jobs "$JOBS" 2>&1 | grep --line-buffered -v "rollout/s" | tee "$OUT/dagger.log" ;;
     *) echo "unknown stage $stage" >&2; exit 2 ;;
   esac
 done
