@@ -8,6 +8,7 @@ folder, and ``make_planner(name, checkpoint=PATH)`` loads any checkpoint of the 
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -27,6 +28,12 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 def weights_path(name: str) -> Path:
     """Where the shipped checkpoint of planner ``name`` lives."""
     return Path(os.environ.get("PLANNER_WEIGHTS_DIR", WEIGHTS_DIR)) / f"{name}.pt"
+
+
+def weights_id(name: str) -> str:
+    """First 12 hex digits of the SHA-256 of ``weights_path(name)``; "" when there is no such file."""
+    path = weights_path(name)
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:12] if path.is_file() else ""
 
 
 def limit_threads(n: int) -> None:
@@ -53,7 +60,7 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_
 
 
 def _register(name: str) -> None:
-    register(name, available=lambda: weights_path(name).is_file())(
+    register(name, available=lambda: weights_path(name).is_file(), identity=lambda: weights_id(name))(
         lambda **overrides: learned_planner(name, **overrides))
 
 

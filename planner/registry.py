@@ -18,9 +18,10 @@ PlannerFactory = Callable[..., "Planner"]
 
 PLANNERS: dict[str, PlannerFactory] = {}
 AVAILABLE: dict[str, Callable[[], bool]] = {}  # name -> "can this planner run here?"
+IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loads ("" = nothing)
 # best_available_planner ranking: measured success of the shipped weights on sphere_box:120 and
-# planes:50 (results/closed_loop/table.md; the paper ranks rnn first, ours is not trained to its scale)
-BEST_ORDER = ("sffn", "ffn", "rnn", "baseline")
+# planes:50 (results/closed_loop/table.md, paired.md): rnn > ffn > sffn on both, as in the paper
+BEST_ORDER = ("rnn", "ffn", "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned")
 
 
@@ -35,17 +36,23 @@ def _always() -> bool:
     return True
 
 
-def register(name: str,
-             available: Callable[[], bool] = _always) -> Callable[[PlannerFactory], PlannerFactory]:
+def _nothing() -> str:
+    return ""
+
+
+def register(name: str, available: Callable[[], bool] = _always,
+             identity: Callable[[], str] = _nothing) -> Callable[[PlannerFactory], PlannerFactory]:
     """Decorator registering ``factory(**overrides) -> Planner`` under ``name``.
 
-    ``available()`` tells whether the planner can be built here (e.g. its weights file exists).
+    ``available()`` tells whether the planner can be built here (e.g. its weights file exists);
+    ``identity()`` names what it would load (e.g. a hash of its weights), "" for a planner without.
     """
     def deco(factory: PlannerFactory) -> PlannerFactory:
         if name in PLANNERS and PLANNERS[name] is not factory:
             raise ValueError(f"planner {name!r} is already registered by {PLANNERS[name].__module__}")
         PLANNERS[name] = factory
         AVAILABLE[name] = available
+        IDENTITY[name] = identity
         return factory
     return deco
 
@@ -60,6 +67,14 @@ def is_available(name: str) -> bool:
     """Whether ``name`` is registered and its availability hook says it can run."""
     _ensure_loaded()
     return name in PLANNERS and bool(AVAILABLE[name]())
+
+
+def planner_identity(name: str) -> str:
+    """What planner ``name`` loads, e.g. the first 12 hex digits of its weights' SHA-256 ("" if none).
+
+    Evaluation CSVs and run records carry it, so results of different weights never mix."""
+    _ensure_loaded()
+    return IDENTITY[name]() if name in PLANNERS else ""
 
 
 def make_planner(name: str, **overrides) -> Planner:

@@ -21,15 +21,18 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from planner.registry import planner_identity
 from sim.config import RunConfig, add_run_arguments, config_from_args
 from sim.episodes import make_episode
 from sim.loop import Outcome
 from sim.run import fly, resolve_planner, result_record
 
-COLUMNS = ("world", "planner", "dynamics", "protocol", "seed", "episode", "start_x", "start_y", "start_z",
+COLUMNS = ("world", "planner", "weights", "dynamics", "protocol", "seed", "episode", "start_x", "start_y", "start_z",
            "goal_x", "goal_y", "goal_z", "outcome", "steps", "sim_time_s", "path_length_m",
            "min_clearance_m", "query_ms_mean", "query_ms_p95", "wall_s")
-IDENTITY = ("planner", "dynamics", "protocol", "seed")  # must match to resume into a file
+# must match to resume into a file; "weights" (planner_identity) is "" for planners without weights
+# and in files written before the column existed
+IDENTITY = ("planner", "weights", "dynamics", "protocol", "seed")
 
 
 def run_one(cfg: RunConfig, index: int) -> dict:
@@ -66,11 +69,12 @@ def read_rows(path: Path) -> list[dict]:
 
 
 def _check_identity(rows: list[dict], cfg: RunConfig, path: Path) -> None:
-    want = {"planner": cfg.planner, "dynamics": cfg.dynamics, "protocol": cfg.protocol, "seed": str(cfg.seed)}
+    want = {"planner": cfg.planner, "weights": planner_identity(cfg.planner), "dynamics": cfg.dynamics,
+            "protocol": cfg.protocol, "seed": str(cfg.seed)}
     for r in rows:
-        got = {k: r[k] for k in IDENTITY}
+        got = {k: r.get(k) or "" for k in IDENTITY}
         if got != want:
-            raise ValueError(f"{path} holds rows of another run ({got}); use another --out")
+            raise ValueError(f"{path} holds rows of another run ({got}, this run: {want}); use another --out")
 
 
 def _rewrite_clean(path: Path, rows: list[dict]) -> None:

@@ -4,6 +4,10 @@
   time of successful runs and query time per CSV, with the paper's success rate where it reports one.
 - ``density CSV... --out F.png``: success rate against obstacle count (fixed protocol), one line
   per planner, with 95% intervals; a markdown table is written next to the figure.
+- ``paired CSV... --ref baseline --out F.md``: every planner against the reference planner on the
+  same episodes (same world, protocol and seed): the episodes only one of them solved, and the exact
+  two-sided McNemar p-value of the difference. Paired episodes separate planners that overlapping
+  per-planner intervals cannot.
 
 Paper numbers (Meijer et al., Table I / text) are quoted for comparison only; nothing is fitted to
 them.
@@ -12,6 +16,7 @@ them.
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 from collections import defaultdict
@@ -91,11 +96,48 @@ def density_plot(csvs: list[Path], out: Path) -> None:
     out.with_suffix(".md").write_text("\n".join(md) + "\n")
 
 
+def mcnemar_exact(b: int, c: int) -> float:
+    """Exact two-sided McNemar p-value for ``b`` and ``c`` discordant pairs (binomial, p = 1/2)."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(min(b, c) + 1)) / 2.0 ** n
+    return min(1.0, 2.0 * tail)
+
+
+def _paired_key(row: dict) -> tuple:
+    return (world_family(row["world"]), row["dynamics"], row["protocol"], row["seed"])
+
+
+def paired(csvs: list[Path], ref: str) -> str:
+    """Markdown table: each CSV's planner against the ``ref`` planner's CSV of the same key."""
+    runs = {}
+    for path in csvs:
+        rows = read_rows(path)
+        if rows:
+            runs[(_paired_key(rows[0]), rows[0]["planner"])] = {int(r["episode"]): r for r in rows}
+    lines = [f"| world | planner | vs | paired episodes | success | {ref} success | only planner | "
+             f"only {ref} | McNemar p |", "|" + "---|" * 9]
+    for (key, planner), eps in sorted(runs.items()):
+        base = runs.get((key, ref))
+        if planner == ref or base is None:
+            continue
+        common = [i for i in sorted(eps) if i in base and eps[i]["world"] == base[i]["world"]]
+        ok = [eps[i]["outcome"] == "success" for i in common]
+        ok_ref = [base[i]["outcome"] == "success" for i in common]
+        b = sum(x and not y for x, y in zip(ok, ok_ref, strict=True))
+        c = sum(y and not x for x, y in zip(ok, ok_ref, strict=True))
+        lines.append(f"| {key[0]} | {planner} | {ref} | {len(common)} | {sum(ok)} | {sum(ok_ref)} | {b} | {c} | "
+                     f"{mcnemar_exact(b, c):.3g} |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.report", description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=("table", "density"))
+    ap.add_argument("kind", choices=("table", "density", "paired"))
     ap.add_argument("csv", nargs="+", type=Path)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--ref", default="baseline", help="reference planner of 'paired'")
     a = ap.parse_args(argv)
     missing = [p for p in a.csv if not p.is_file()]
     if missing:
@@ -103,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if a.kind == "table":
         a.out.write_text(table(a.csv))
+    elif a.kind == "paired":
+        a.out.write_text(paired(a.csv, a.ref))
     else:
         density_plot(a.csv, a.out)
     print(f"wrote {a.out}")

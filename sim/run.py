@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner.registry import best_available_planner, make_planner
+from planner.registry import best_available_planner, make_planner, planner_identity
 from scenes.registry import WorldSpecError
 from scenes.sampling import SamplingError
 from scenes.scans.pipeline import ScanDataError
@@ -46,6 +46,7 @@ def fly(cfg: RunConfig, episode: Episode, log_path: Path | None = None, force: b
     if log_path is None:
         return run_episode(episode.scene, planner, vehicle, sensor, episode.start_m, episode.goal_m, **kwargs)
     meta = run_metadata(cfg.resolved(), cfg.seed, cfg.world, episode.scene.world.content_hash())
+    meta["weights"] = planner_identity(cfg.planner)  # SHA-256 prefix of the planner's weights ("" if none)
     with EpisodeLogger(log_path, meta, force=force) as logger:
         logger.log_world(episode.scene.world)
         logger.log_start_goal(episode.start_m, episode.goal_m)
@@ -55,7 +56,8 @@ def fly(cfg: RunConfig, episode: Episode, log_path: Path | None = None, force: b
 
 def result_record(cfg: RunConfig, episode: Episode, result: EpisodeResult) -> dict:
     """The JSON line of a run (also the columns of an evaluation CSV)."""
-    return {"world": episode.scene.spec.name, "planner": cfg.planner, "dynamics": cfg.dynamics,
+    return {"world": episode.scene.spec.name, "planner": cfg.planner,
+            "weights": planner_identity(cfg.planner), "dynamics": cfg.dynamics,
             "protocol": cfg.protocol, "seed": cfg.seed, "episode": episode.index,
             "start": [round(float(v), 4) for v in episode.start_m],
             "goal": [round(float(v), 4) for v in episode.goal_m],

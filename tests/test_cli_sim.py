@@ -12,6 +12,7 @@ import os
 import shutil
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -185,3 +186,19 @@ def test_evaluate_refuses_a_csv_of_another_planner(three_episodes, tmp_path, cap
     assert captured.out == "" and len(err) == 1
     assert "another run" in err[0] and "'planner': 'baseline'" in err[0] and "--out" in err[0]
     assert out.read_bytes() == before
+
+
+def test_evaluate_refuses_rows_of_other_weights(tmp_path):
+    """A CSV written with other weights of the same planner is not resumed into (results never mix);
+    rows without the column (older files, planners without weights) read as no weights."""
+    from planner.registry import planner_identity
+
+    cfg = RunConfig(world="sphere_box:30", planner="sffn")
+    row = {"planner": "sffn", "dynamics": "pointmass", "protocol": "random", "seed": "0"}
+    current = planner_identity("sffn")
+    assert len(current) == 12 and planner_identity("baseline") == ""
+    evaluate._check_identity([row | {"weights": current}], cfg, tmp_path / "x.csv")
+    for stale in ("0" * 12, ""):
+        with pytest.raises(ValueError, match="another run"):
+            evaluate._check_identity([row | {"weights": stale}], cfg, tmp_path / "x.csv")
+    evaluate._check_identity([row | {"planner": "baseline"}], replace(cfg, planner="baseline"), tmp_path / "x.csv")

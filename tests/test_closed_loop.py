@@ -287,7 +287,7 @@ def u_trap() -> Scene:
     return Scene(WorldSpec("mjcf", "u_trap"), world, (), compute_esdf(world))
 
 
-@pytest.mark.parametrize("learned", ["ffn", "sffn"])
+@pytest.mark.parametrize("learned", ["ffn", "rnn"])
 def test_shipped_learned_planner_escapes_a_u_trap_that_stops_the_baseline(u_trap, learned):
     base = _fly(u_trap, "baseline", "pointmass", U_START, U_GOAL, max_steps=600)
     assert base.outcome is Outcome.TIMEOUT

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Regenerates results/closed_loop/*.csv and table.md: every planner, point mass, random protocol
+# Regenerates results/closed_loop/*.csv, table.md and paired.md (each planner against the baseline on
+# the same episodes): every planner, point mass, random protocol
 # (paper protocol b), 100 episodes per world (episode i flies world seed i), on sphere_box:120 and
 # planes:50. Resumable: re-running skips done rows. WORLDS, PLANNERS, JOBS override the defaults.
 # Learned planners use the shipped weights (planner/weights/*.pt); missing ones are skipped.
@@ -14,3 +15,4 @@ for w in ${WORLDS:-sphere_box:120 planes:50}; do
   done
 done
 python -m sim.report table results/closed_loop/*_random_*_pointmass.csv --out results/closed_loop/table.md
+python -m sim.report paired results/closed_loop/*_random_*_pointmass.csv --ref baseline --out results/closed_loop/paired.md

@@ -12,3 +12,4 @@ for w in ${WORLDS:-sun3d bundlefusion_apt0}; do
   done
 done
 python -m sim.report table results/scans/eval_*_pointmass.csv --out results/scans/eval_table.md
+python -m sim.report paired results/scans/eval_*_pointmass.csv --ref baseline --out results/scans/eval_paired.md

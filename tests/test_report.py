@@ -1,0 +1,54 @@
+"""``sim.report``: the paired comparison against hand-counted episodes and exact binomial values."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import pytest
+
+from sim import evaluate, report
+
+
+def test_mcnemar_exact_matches_hand_computed_binomial_tails():
+    assert report.mcnemar_exact(0, 0) == 1.0
+    assert report.mcnemar_exact(10, 0) == pytest.approx(2 * 0.5 ** 10)       # 0.00195
+    assert report.mcnemar_exact(3, 1) == pytest.approx(2 * (1 + 4) / 16)     # 0.625
+    assert report.mcnemar_exact(1, 3) == report.mcnemar_exact(3, 1)
+    assert report.mcnemar_exact(5, 5) == 1.0                                  # capped
+    assert report.mcnemar_exact(12, 2) == pytest.approx(2 * sum(math.comb(14, i) for i in range(3)) / 2 ** 14)
+
+
+def _csv(path: Path, planner: str, outcomes: str, world: str = "sphere_box:120") -> Path:
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, evaluate.COLUMNS)
+        w.writeheader()
+        for i, o in enumerate(outcomes):
+            row = dict.fromkeys(evaluate.COLUMNS, "0")
+            row |= {"world": f"{world}:{i}", "planner": planner, "weights": "", "dynamics": "pointmass",
+                    "protocol": "random", "seed": "0", "episode": str(i), "wall_s": "1.0",
+                    "outcome": {"s": "success", "t": "timeout", "c": "collision"}[o]}
+            w.writerow(row)
+    return path
+
+
+def test_paired_counts_the_episodes_only_one_planner_solved(tmp_path):
+    base = _csv(tmp_path / "b.csv", "baseline", "sstts" "ctsss")
+    ffn = _csv(tmp_path / "f.csv", "ffn", "sssss" "stssc")
+    other_world = _csv(tmp_path / "p.csv", "ffn", "ssss", world="planes:50")      # no baseline: no row
+    lines = report.paired([base, ffn, other_world], "baseline").strip().splitlines()
+    assert len(lines) == 3
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    # ffn solves episodes 2, 3, 5 that the baseline did not; the baseline solves 9 that ffn did not
+    assert cells[:8] == ["sphere_box:120", "ffn", "baseline", "10", "8", "6", "3", "1"]
+    assert float(cells[8]) == pytest.approx(report.mcnemar_exact(3, 1), rel=1e-3)
+
+
+def test_paired_cli_writes_the_table(tmp_path, capsys):
+    base = _csv(tmp_path / "b.csv", "baseline", "tttt")
+    rnn = _csv(tmp_path / "r.csv", "rnn", "ssss")
+    out = tmp_path / "paired.md"
+    assert report.main(["paired", str(base), str(rnn), "--out", str(out)]) == 0
+    assert "| sphere_box:120 | rnn | baseline | 4 | 4 | 0 | 4 | 0 | 0.125 |" in out.read_text()
+    assert report.main(["paired", str(tmp_path / "missing.csv"), "--out", str(out)]) == 2
