@@ -2,7 +2,9 @@
 # Regenerates results/closed_loop/*.csv, table.md and paired.md (each planner against the baseline on
 # the same episodes): every planner, point mass, random protocol
 # (paper protocol b), 100 episodes per world (episode i flies world seed i), on sphere_box:120 and
-# planes:50. Resumable: re-running skips done rows. WORLDS, PLANNERS, JOBS override the defaults.
+# planes:50. Resumable: re-running skips done rows. WORLDS, PLANNERS, JOBS and DYNAMICS (pointmass or
+# quadrotor; the quadrotor rows ran with DYNAMICS=quadrotor WORLDS=sphere_box:120 PLANNERS="baseline rnn")
+# override the defaults.
 # Learned planners use the shipped weights (planner/weights/*.pt); missing ones are skipped.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -10,9 +12,9 @@ for w in ${WORLDS:-sphere_box:120 planes:50}; do
   tag="${w/sphere_box:/sb}"; tag="${tag/planes:/planes}"
   for p in ${PLANNERS:-baseline expert ffn sffn rnn}; do
     case "$p" in baseline|expert) ;; *) [ -f "planner/weights/$p.pt" ] || continue ;; esac
-    python -m sim.evaluate --world "$w" --planner "$p" --dynamics pointmass --protocol random \
-      --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/closed_loop/${tag}_random_${p}_pointmass.csv"
+    python -m sim.evaluate --world "$w" --planner "$p" --dynamics "${DYNAMICS:-pointmass}" --protocol random \
+      --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/closed_loop/${tag}_random_${p}_${DYNAMICS:-pointmass}.csv"
   done
 done
-python -m sim.report table results/closed_loop/*_random_*_pointmass.csv --out results/closed_loop/table.md
-python -m sim.report paired results/closed_loop/*_random_*_pointmass.csv --ref baseline --out results/closed_loop/paired.md
+python -m sim.report table results/closed_loop/*_random_*.csv --out results/closed_loop/table.md
+python -m sim.report paired results/closed_loop/*_random_*.csv --ref baseline --out results/closed_loop/paired.md
