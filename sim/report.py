@@ -116,8 +116,8 @@ def paired(csvs: list[Path], ref: str) -> str:
         rows = read_rows(path)
         if rows:
             runs[(_paired_key(rows[0]), rows[0]["planner"])] = {int(r["episode"]): r for r in rows}
-    lines = [f"| world | planner | vs | paired episodes | success | {ref} success | only planner | "
-             f"only {ref} | McNemar p |", "|" + "---|" * 9]
+    lines = [f"| world | dynamics | planner | vs | paired episodes | success | {ref} success | only planner | "
+             f"only {ref} | McNemar p |", "|" + "---|" * 10]
     for (key, planner), eps in sorted(runs.items()):
         base = runs.get((key, ref))
         if planner == ref or base is None:
@@ -127,7 +127,7 @@ def paired(csvs: list[Path], ref: str) -> str:
         ok_ref = [base[i]["outcome"] == "success" for i in common]
         b = sum(x and not y for x, y in zip(ok, ok_ref, strict=True))
         c = sum(y and not x for x, y in zip(ok, ok_ref, strict=True))
-        lines.append(f"| {key[0]} | {planner} | {ref} | {len(common)} | {sum(ok)} | {sum(ok_ref)} | {b} | {c} | "
+        lines.append(f"| {key[0]} | {key[1]} | {planner} | {ref} | {len(common)} | {sum(ok)} | {sum(ok_ref)} | {b} | {c} | "
                      f"{mcnemar_exact(b, c):.3g} |")
     return "\n".join(lines) + "\n"
 

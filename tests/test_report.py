@@ -41,8 +41,8 @@ def test_paired_counts_the_episodes_only_one_planner_solved(tmp_path):
     assert len(lines) == 3
     cells = [c.strip() for c in lines[2].strip("|").split("|")]
     # ffn solves episodes 2, 3, 5 that the baseline did not; the baseline solves 9 that ffn did not
-    assert cells[:8] == ["sphere_box:120", "ffn", "baseline", "10", "8", "6", "3", "1"]
-    assert float(cells[8]) == pytest.approx(report.mcnemar_exact(3, 1), rel=1e-3)
+    assert cells[:9] == ["sphere_box:120", "pointmass", "ffn", "baseline", "10", "8", "6", "3", "1"]
+    assert float(cells[9]) == pytest.approx(report.mcnemar_exact(3, 1), rel=1e-3)
 
 
 def test_paired_cli_writes_the_table(tmp_path, capsys):
@@ -50,5 +50,5 @@ def test_paired_cli_writes_the_table(tmp_path, capsys):
     rnn = _csv(tmp_path / "r.csv", "rnn", "ssss")
     out = tmp_path / "paired.md"
     assert report.main(["paired", str(base), str(rnn), "--out", str(out)]) == 0
-    assert "| sphere_box:120 | rnn | baseline | 4 | 4 | 0 | 4 | 0 | 0.125 |" in out.read_text()
+    assert "| sphere_box:120 | pointmass | rnn | baseline | 4 | 4 | 0 | 4 | 0 | 0.125 |" in out.read_text()
     assert report.main(["paired", str(tmp_path / "missing.csv"), "--out", str(out)]) == 2
