@@ -8,6 +8,7 @@ folder, and ``make_planner(name, checkpoint=PATH)`` loads any checkpoint of the 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from pathlib import Path
@@ -31,9 +32,19 @@ def weights_path(name: str) -> Path:
 
 
 def weights_id(name: str) -> str:
-    """First 12 hex digits of the SHA-256 of ``weights_path(name)``; "" when there is no such file."""
+    """First 12 hex digits of the SHA-256 of ``weights_path(name)``; "" when there is no such file.
+
+    Hashed once per file version (path, size, mtime), not on every episode record."""
     path = weights_path(name)
-    return hashlib.sha256(path.read_bytes()).hexdigest()[:12] if path.is_file() else ""
+    if not path.is_file():
+        return ""
+    st = path.stat()
+    return _sha256_prefix(str(path), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=16)
+def _sha256_prefix(path: str, size: int, mtime_ns: int) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:12]
 
 
 def limit_threads(n: int) -> None:

@@ -27,9 +27,9 @@ from sim.episodes import make_episode
 from sim.loop import Outcome
 from sim.run import fly, resolve_planner, result_record
 
-COLUMNS = ("world", "planner", "weights", "dynamics", "protocol", "seed", "episode", "start_x", "start_y", "start_z",
-           "goal_x", "goal_y", "goal_z", "outcome", "steps", "sim_time_s", "path_length_m",
-           "min_clearance_m", "query_ms_mean", "query_ms_p95", "wall_s")
+COLUMNS = ("world", "planner", "weights", "dynamics", "protocol", "seed", "episode",
+           "start_x", "start_y", "start_z", "goal_x", "goal_y", "goal_z", "outcome", "steps", "sim_time_s",
+           "path_length_m", "min_clearance_m", "query_ms_mean", "query_ms_p95", "wall_s")
 # must match to resume into a file; "weights" (planner_identity) is "" for planners without weights
 # and in files written before the column existed
 IDENTITY = ("planner", "weights", "dynamics", "protocol", "seed")

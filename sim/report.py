@@ -116,18 +116,18 @@ def paired(csvs: list[Path], ref: str) -> str:
         rows = read_rows(path)
         if rows:
             runs[(_paired_key(rows[0]), rows[0]["planner"])] = {int(r["episode"]): r for r in rows}
-    lines = [f"| world | dynamics | planner | vs | paired episodes | success | {ref} success | only planner | "
-             f"only {ref} | McNemar p |", "|" + "---|" * 10]
+    lines = [f"| world | dynamics | planner | vs | paired episodes | success | {ref} success | "
+             f"only planner | only {ref} | McNemar p |", "|" + "---|" * 10]
     for (key, planner), eps in sorted(runs.items()):
         base = runs.get((key, ref))
         if planner == ref or base is None:
             continue
         common = [i for i in sorted(eps) if i in base and eps[i]["world"] == base[i]["world"]]
-        ok = [eps[i]["outcome"] == "success" for i in common]
-        ok_ref = [base[i]["outcome"] == "success" for i in common]
-        b = sum(x and not y for x, y in zip(ok, ok_ref, strict=True))
-        c = sum(y and not x for x, y in zip(ok, ok_ref, strict=True))
-        lines.append(f"| {key[0]} | {key[1]} | {planner} | {ref} | {len(common)} | {sum(ok)} | {sum(ok_ref)} | {b} | {c} | "
+        pairs = [(eps[i]["outcome"] == "success", base[i]["outcome"] == "success") for i in common]
+        b = sum(x and not y for x, y in pairs)           # only the planner solved it
+        c = sum(y and not x for x, y in pairs)           # only the reference solved it
+        lines.append(f"| {key[0]} | {key[1]} | {planner} | {ref} | {len(common)} | "
+                     f"{sum(x for x, _ in pairs)} | {sum(y for _, y in pairs)} | {b} | {c} | "
                      f"{mcnemar_exact(b, c):.3g} |")
     return "\n".join(lines) + "\n"
 

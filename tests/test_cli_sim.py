@@ -201,4 +201,5 @@ def test_evaluate_refuses_rows_of_other_weights(tmp_path):
     for stale in ("0" * 12, ""):
         with pytest.raises(ValueError, match="another run"):
             evaluate._check_identity([row | {"weights": stale}], cfg, tmp_path / "x.csv")
-    evaluate._check_identity([row | {"planner": "baseline"}], replace(cfg, planner="baseline"), tmp_path / "x.csv")
+    base_cfg = replace(cfg, planner="baseline")
+    evaluate._check_identity([row | {"planner": "baseline"}], base_cfg, tmp_path / "x.csv")

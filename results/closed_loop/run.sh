@@ -3,7 +3,7 @@
 # the same episodes): every planner, point mass, random protocol
 # (paper protocol b), 100 episodes per world (episode i flies world seed i), on sphere_box:120 and
 # planes:50. Resumable: re-running skips done rows. WORLDS, PLANNERS, JOBS and DYNAMICS (pointmass or
-# quadrotor; the quadrotor rows ran with DYNAMICS=quadrotor WORLDS=sphere_box:120 PLANNERS="baseline rnn")
+# quadrotor; the quadrotor rows ran with DYNAMICS=quadrotor WORLDS=sphere_box:120 PLANNERS="baseline ffn rnn")
 # override the defaults.
 # Learned planners use the shipped weights (planner/weights/*.pt); missing ones are skipped.
 set -euo pipefail
