@@ -5,6 +5,7 @@
 #   JOBS    worker processes (default: all cores)   EPOCHS, SAMPLES, BATCH  FFN training (paper 300, 512000, 64)
 #   TRAIN_S wall-clock cap per network (s; the last finished epoch's checkpoint is kept)
 #   ROUNDS, DAGGER_WORLDS, VAL_WORLDS  DAgger rounds, rollouts per round, validation rollouts
+#   INIT_WORLDS  initial FFN rollouts of DAgger (default 2 * DAGGER_WORLDS)
 #   DAGGER_S wall-clock cap on DAgger (s; the RNN checkpoint of the last finished round is kept)
 #   DAGGER_LR  DAgger learning rate (paper 1e-3)
 # Defaults are a CPU scale that finishes in well under an hour on 2 cores; the shipped weights'
@@ -14,6 +15,7 @@ cd "$(dirname "$0")/.."
 OUT="${OUT:-runs/train}"; SEEDS="${SEEDS:-2}"; JOBS="${JOBS:-$(nproc)}"
 EPOCHS="${EPOCHS:-20}"; SAMPLES="${SAMPLES:-20000}"; BATCH="${BATCH:-256}"; TRAIN_S="${TRAIN_S:-0}"
 ROUNDS="${ROUNDS:-3}"; DAGGER_WORLDS="${DAGGER_WORLDS:-8}"; VAL_WORLDS="${VAL_WORLDS:-8}"
+INIT_WORLDS="${INIT_WORLDS:-$((2 * DAGGER_WORLDS))}"
 DAGGER_S="${DAGGER_S:-0}"; DAGGER_LR="${DAGGER_LR:-1e-3}"; STAGES="${STAGES:-data ffn dagger}"
 mkdir -p "$OUT"
 cap() {  # cap SECONDS CMD...: CMD stopped by SIGINT after SECONDS if > 0; a stop by the cap is not an error
@@ -34,7 +36,7 @@ for stage in $STAGES; do
     dagger)  # from the FFN of lowest validation loss
       init="$OUT/ffn.best.pt"; [ -f "$init" ] || init="$OUT/ffn.pt"
       cap "$DAGGER_S" python -m training.dagger --init "$init" --out "$OUT/rnn.pt" --rounds "$ROUNDS" \
-        --initial-worlds "$((2 * DAGGER_WORLDS))" --worlds-per-round "$DAGGER_WORLDS" \
+        --initial-worlds "$INIT_WORLDS" --worlds-per-round "$DAGGER_WORLDS" \
         --val-worlds "$VAL_WORLDS" --lr "$DAGGER_LR" --jobs "$JOBS" 2>&1 | grep --line-buffered -v "rollout/s" | tee "$OUT/dagger.log" ;;
     *) echo "unknown stage $stage" >&2; exit 2 ;;
   esac
