@@ -8,6 +8,10 @@
   same episodes (same world, protocol and seed): the episodes only one of them solved, and the exact
   two-sided McNemar p-value of the difference. Paired episodes separate planners that overlapping
   per-planner intervals cannot.
+- ``direction CSV... --axis y --out F.md``: success split by the direction of travel, the sign of
+  (goal - start) along one world axis. In a small scan the random protocol's pairs (>= 3 m apart, no
+  line of sight) fall at the two ends of the room, so its episodes are mostly one route flown both
+  ways, and a trap on one way shows as one half failing.
 
 Paper numbers (Meijer et al., Table I / text) are quoted for comparison only; nothing is fitted to
 them.
@@ -132,12 +136,34 @@ def paired(csvs: list[Path], ref: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def direction(csvs: list[Path], axis: str) -> str:
+    """Markdown table: per CSV, episodes and successes with goal - start < 0 and >= 0 along ``axis``."""
+    a = "xyz"[AXES[axis]]
+    lines = [f"| world | planner | dynamics | toward -{a}: episodes | success | toward +{a}: episodes | "
+             "success |", "|" + "---|" * 7]
+    for path in csvs:
+        rows = read_rows(path)
+        if not rows:
+            continue
+        halves = ([], [])
+        for r in rows:
+            halves[float(r[f"goal_{a}"]) >= float(r[f"start_{a}"])].append(r["outcome"] == "success")
+        r0 = rows[0]
+        lines.append(f"| {world_family(r0['world'])} | {r0['planner']} | {r0['dynamics']} | "
+                     + " | ".join(f"{len(h)} | {sum(h)}" for h in halves) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.report", description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=("table", "density", "paired"))
+    ap.add_argument("kind", choices=("table", "density", "paired", "direction"))
     ap.add_argument("csv", nargs="+", type=Path)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--ref", default="baseline", help="reference planner of 'paired'")
+    ap.add_argument("--axis", choices=tuple(AXES), default="y", help="world axis of 'direction'")
     a = ap.parse_args(argv)
     missing = [p for p in a.csv if not p.is_file()]
     if missing:
@@ -147,6 +173,8 @@ def main(argv: list[str] | None = None) -> int:
         a.out.write_text(table(a.csv))
     elif a.kind == "paired":
         a.out.write_text(paired(a.csv, a.ref))
+    elif a.kind == "direction":
+        a.out.write_text(direction(a.csv, a.axis))
     else:
         density_plot(a.csv, a.out)
     print(f"wrote {a.out}")

@@ -20,7 +20,7 @@ def test_mcnemar_exact_matches_hand_computed_binomial_tails():
     assert report.mcnemar_exact(12, 2) == pytest.approx(2 * sum(math.comb(14, i) for i in range(3)) / 2 ** 14)
 
 
-def _csv(path: Path, planner: str, outcomes: str, world: str = "sphere_box:120") -> Path:
+def _csv(path: Path, planner: str, outcomes: str, world: str = "sphere_box:120", goal_y=None) -> Path:
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, evaluate.COLUMNS)
         w.writeheader()
@@ -29,6 +29,8 @@ def _csv(path: Path, planner: str, outcomes: str, world: str = "sphere_box:120")
             row |= {"world": f"{world}:{i}", "planner": planner, "weights": "", "dynamics": "pointmass",
                     "protocol": "random", "seed": "0", "episode": str(i), "wall_s": "1.0",
                     "outcome": {"s": "success", "t": "timeout", "c": "collision"}[o]}
+            if goal_y is not None:
+                row |= {"start_y": "1.0", "goal_y": str(goal_y[i])}
             w.writerow(row)
     return path
 
@@ -52,3 +54,14 @@ def test_paired_cli_writes_the_table(tmp_path, capsys):
     assert report.main(["paired", str(base), str(rnn), "--out", str(out)]) == 0
     assert "| sphere_box:120 | pointmass | rnn | baseline | 4 | 4 | 0 | 4 | 0 | 0.125 |" in out.read_text()
     assert report.main(["paired", str(tmp_path / "missing.csv"), "--out", str(out)]) == 2
+
+
+def test_direction_splits_success_by_the_sign_of_travel_along_the_axis(tmp_path):
+    # episodes 0-3 fly toward -y (goal_y < start_y = 1), 4-5 toward +y; the -y ones solve 1 of 4
+    ffn = _csv(tmp_path / "f.csv", "ffn", "sttt" "ss", world="planes:50", goal_y=[-2, -2, 0.5, -1, 3, 1.0])
+    lines = report.direction([ffn], "y").strip().splitlines()
+    assert "toward -y" in lines[0]
+    assert lines[2] == "| planes:50 | ffn | pointmass | 4 | 1 | 2 | 2 |"
+    out = tmp_path / "d.md"
+    assert report.main(["direction", str(ffn), "--axis", "y", "--out", str(out)]) == 0
+    assert out.read_text().strip().splitlines()[2] == lines[2]
