@@ -19,9 +19,11 @@ PlannerFactory = Callable[..., "Planner"]
 PLANNERS: dict[str, PlannerFactory] = {}
 AVAILABLE: dict[str, Callable[[], bool]] = {}  # name -> "can this planner run here?"
 IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loads ("" = nothing)
-# best_available_planner ranking: measured success of the shipped weights on sphere_box:120 and
-# planes:50 (results/closed_loop/table.md, paired.md): rnn > ffn > sffn on both, as in the paper
-BEST_ORDER = ("rnn", "ffn", "sffn", "baseline")
+# best_available_planner ranking, from the shipped weights' paired episodes (results/closed_loop/paired.md,
+# results/scans/eval_paired.md; `sim.report paired ... --ref ffn`): on sphere_box:120 and planes:50 the
+# rnn's edge over the ffn is not significant (+4/-1, p 0.38; +5/-1, p 0.22), in sun3d it loses 21
+# episodes the ffn solves (p < 1e-6), so the ffn leads; sffn trails the ffn on both generated worlds
+BEST_ORDER = ("ffn", "rnn", "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned")
 
 
