@@ -1,0 +1,137 @@
+"""Would int8 weights make the learned query fast enough? Weight-only int8 against the float32 path.
+
+Usage: ``python -m benchmarks.planner_int8 [--world sb120] [--steps 300]``. Prints figures only.
+
+The float32 NumPy query (``planner.npnet``) reads 7.7 MB (FFN) of weights per query, more than
+this CPU's 2 MB L2 per core, so it is bound by memory traffic. This script quantises every
+centred layer with at least ``MIN_K`` inputs to int8 (one scale per output row) and runs it through
+PyTorch's weight-only int8 mat-vec (``torch._weight_int8pack_mm``, bfloat16 activations); the goal
+encoder's first layer (4 inputs) stays float32 because that kernel returns garbage below 32
+inputs. It prints, single thread:
+
+- the 1024 x 1024 ray layer alone, float32 BLAS against the int8 kernel (weights hot in cache);
+- the whole network per reading (no RMP), float32 against int8;
+- how far the int8 network's decoded top-50 direction turns from the float32 one, on real readings.
+
+It is a measurement, not a query path: the planners keep float32.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+from benchmarks.planner import observations  # noqa: E402
+from planner.checkpoint import load_model  # noqa: E402
+from planner.learned import limit_threads, weights_path  # noqa: E402
+from planner.npnet import LN_EPS, NumpyNet, run_stack  # noqa: E402
+
+MIN_K = 32  # fewest inputs for which torch._weight_int8pack_mm was checked against a float reference
+
+
+def per_call_ms(fn, n: int = 2000) -> float:
+    for _ in range(100):
+        fn()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n * 1e3
+
+
+class Int8Layer:
+    """y = W x + b with W int8 (per-row scale); x, y (n,) float32 NumPy, bfloat16 inside."""
+
+    def __init__(self, w: np.ndarray, b: np.ndarray):
+        w64 = torch.from_numpy(w).double()
+        scale = w64.abs().amax(1).clamp_min(1e-12) / 127
+        self.q = (w64 / scale[:, None]).round().clamp(-127, 127).to(torch.int8).contiguous()
+        self.scale, self.b = scale.bfloat16(), b
+        self.x = torch.empty(1, w.shape[1], dtype=torch.bfloat16)  # torch-allocated: the kernel needs
+        self.x_u16 = self.x.view(torch.uint16).numpy()[0]           # its aligned input buffer
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        u = x.view(np.uint32)  # float32 -> bfloat16, round to nearest even
+        np.right_shift(u + np.uint32(0x7FFF) + ((u >> np.uint32(16)) & np.uint32(1)), np.uint32(16),
+                       out=self.x_u16, casting="unsafe")
+        y = torch._weight_int8pack_mm(self.x, self.q, self.scale)[0]
+        return (y.view(torch.uint16).numpy().astype(np.uint32) << np.uint32(16)).view(np.float32) + self.b
+
+
+def float_layer(w: np.ndarray, b: np.ndarray):
+    return lambda x: w @ x + b
+
+
+def layer(w, b):
+    return Int8Layer(w, b) if w.shape[1] >= MIN_K else float_layer(w, b)
+
+
+def run_layers(x: np.ndarray, layers, slope: np.float32) -> np.ndarray:
+    """``npnet.run_stack`` over callables: Linear -> LayerNorm (centred) -> LeakyReLU."""
+    for f in layers:
+        y = f(x)
+        y *= np.float32(1.0 / np.sqrt(float(np.dot(y, y)) / len(y) + LN_EPS))
+        x = np.maximum(y, slope * y)
+    return x
+
+
+class Int8Net:
+    """The feed-forward ``NumpyNet`` with int8 layers; ``logits(rays, rel_goal)`` -> (n,)."""
+
+    def __init__(self, net: NumpyNet):
+        self.net = net
+        self.ray, self.goal, self.pre, self.post, self.dec = (
+            [layer(w, b) for w, b in stack] for stack in (net.ray, net.goal, net.pre, net.post, net.decoder))
+        self.head = layer(net.head_w, net.head_b)
+
+    def logits(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> np.ndarray:
+        r, g = self.net.features(rays_m, rel_goal_m)
+        s = self.net.slope
+        x = run_layers(np.concatenate([run_layers(r, self.ray, s), run_layers(g, self.goal, s)]), self.pre, s)
+        return self.head(run_layers(run_layers(x, self.post, s), self.dec, s))
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0))))
+
+
+def report(name: str, obs, goal: np.ndarray) -> str:
+    """One line of figures for planner ``name``'s shipped weights."""
+    net = NumpyNet(load_model(weights_path(name), expect_arch=name)[0])
+    q = Int8Net(net)
+    w, b = net.ray[0]
+    x = np.asarray(obs[0].ray_distance_m, np.float32) / np.float32(10.0)
+    big = (per_call_ms(lambda: run_stack(x, [(w, b)], net.slope)),
+           per_call_ms(lambda: run_layers(x, [q.ray[0]], net.slope)))
+    rays, rel = obs[0].ray_distance_m, goal - obs[0].position_m
+    whole = (per_call_ms(lambda: net.step(rays, rel)), per_call_ms(lambda: q.logits(rays, rel)))
+    err = np.array([angle_deg(net.decode(net.step(o.ray_distance_m, goal - o.position_m).logits, 50)[0],
+                              net.decode(q.logits(o.ray_distance_m, goal - o.position_m), 50)[0])
+                    for o in obs])
+    return (f"{name}: first ray layer {w.shape} float32 {big[0]:.3f} ms, int8 {big[1]:.3f} ms | "
+            f"whole network float32 {whole[0]:.3f} ms, int8 {whole[1]:.3f} ms | "
+            f"decoded direction int8 vs float32: "
+            f"mean {err.mean():.2f}°, p95 {np.percentile(err, 95):.2f}°, max {err.max():.2f}° "
+            f"({len(obs)} readings)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--world", default="sb120")
+    ap.add_argument("--steps", type=int, default=300)
+    a = ap.parse_args()
+    limit_threads(1)
+    obs, goal = observations(a.world, a.steps)
+    for name in ("ffn", "sffn"):
+        print(report(name, obs, goal))
+
+
+if __name__ == "__main__":
+    main()
