@@ -126,7 +126,9 @@ def world_jobs(cfg: DatasetConfig) -> list[WorldJob]:
 # One world
 # ---------------------------------------------------------------------------------------------
 
-class _Prepared(NamedTuple):
+class PreparedWorld(NamedTuple):
+    """A world ready for labelling: its ESDF, the geodesic field to ``goal`` (3,) m, reachable fraction."""
+
     world: object
     esdf: object
     geo: object
@@ -134,7 +136,7 @@ class _Prepared(NamedTuple):
     reachable: float
 
 
-def _prepare(job: WorldJob, cfg: DatasetConfig, rng: np.random.Generator) -> _Prepared:
+def _prepare(job: WorldJob, cfg: DatasetConfig, rng: np.random.Generator) -> PreparedWorld:
     from scenes.fields import compute_esdf, compute_geodesic, reachable_fraction
     from scenes.generators import DEFAULT_GENERATOR as gen
     from scenes.generators import generate
@@ -143,10 +145,10 @@ def _prepare(job: WorldJob, cfg: DatasetConfig, rng: np.random.Generator) -> _Pr
     world = generate(job.kind, job.n, world_seed(job), goal_m=goal)
     esdf = compute_esdf(world, cfg.field)
     geo = compute_geodesic(esdf, goal, cfg.field)
-    return _Prepared(world, esdf, geo, goal, reachable_fraction(esdf, geo))
+    return PreparedWorld(world, esdf, geo, goal, reachable_fraction(esdf, geo))
 
 
-def _labelled_positions(p: _Prepared, cfg: DatasetConfig, rng: np.random.Generator):
+def labelled_positions(p: PreparedWorld, cfg: DatasetConfig, rng: np.random.Generator):
     """Uniform candidates (C, 3), their validity (C,) and label directions (C, 3)."""
     lo = np.asarray(p.world.bounds_min_m) + p.esdf.grid.voxel_m
     hi = np.asarray(p.world.bounds_max_m) - p.esdf.grid.voxel_m
@@ -197,7 +199,7 @@ def sample_world(job: WorldJob, cfg: DatasetConfig) -> tuple[dict, dict]:
     meta = {"key": job.key, "world_seed": world_seed(job), "status": "rejected", "attempts": []}
     for attempt in range(cfg.goal_attempts):
         prep = _prepare(job, cfg, rng)
-        pts, valid, label = _labelled_positions(prep, cfg, rng)
+        pts, valid, label = labelled_positions(prep, cfg, rng)
         meta["attempts"].append({"goal_m": prep.goal.tolist(), "reachable": prep.reachable,
                                  "valid": float(valid.mean())})
         if prep.reachable >= cfg.min_fraction_reachable and valid.mean() >= cfg.min_fraction_valid:
