@@ -11,7 +11,10 @@ inputs. It prints, single thread:
 
 - the 1024 x 1024 ray layer alone, float32 BLAS against the int8 kernel (weights hot in cache);
 - the whole network per reading (no RMP), float32 against int8;
-- how far the int8 network's decoded top-50 direction turns from the float32 one, on real readings.
+- how far the int8 network's decoded top-50 direction turns from the float32 one, on real readings;
+- ONNX Runtime (the ``training.export`` graph, decoding included, one thread) in float32 and after
+  its dynamic int8 quantisation (``onnxruntime.quantization.quantize_dynamic``), for comparison
+  with the NumPy network plus decoding.
 
 It is a measurement, not a query path: the planners keep float32.
 """
@@ -24,15 +27,20 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+import onnxruntime as ort  # noqa: E402
 import torch  # noqa: E402
+from onnxruntime.quantization import QuantType, quantize_dynamic  # noqa: E402
 
 from benchmarks.planner import observations  # noqa: E402
 from planner.checkpoint import load_model  # noqa: E402
 from planner.learned import limit_threads, weights_path  # noqa: E402
 from planner.npnet import LN_EPS, NumpyNet, run_stack  # noqa: E402
+from training.export import export_onnx  # noqa: E402
 
 MIN_K = 32  # fewest inputs for which torch._weight_int8pack_mm was checked against a float reference
 
@@ -122,6 +130,34 @@ def report(name: str, obs, goal: np.ndarray) -> str:
             f"({len(obs)} readings)")
 
 
+def _feeds(o, goal: np.ndarray) -> dict[str, np.ndarray]:
+    return {"rays_m": np.asarray(o.ray_distance_m, np.float32)[None],
+            "rel_goal_m": np.asarray(goal - o.position_m, np.float32)[None]}
+
+
+def onnx_line(name: str, obs, goal: np.ndarray) -> str:
+    """Batch-1 ONNX Runtime time of the exported network, float32 and dynamic int8, and the int8 error."""
+    model = load_model(weights_path(name), expect_arch=name)[0]
+    net = NumpyNet(model)
+    feeds = _feeds(obs[0], goal)
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = opts.inter_op_num_threads = 1
+    with tempfile.TemporaryDirectory() as tmp:
+        f32, i8 = Path(tmp) / "f32.onnx", Path(tmp) / "int8.onnx"
+        export_onnx(model, f32)
+        quantize_dynamic(str(f32), str(i8), weight_type=QuantType.QInt8)
+        sessions = [ort.InferenceSession(str(p), opts) for p in (f32, i8)]
+    ms = [per_call_ms(lambda s=s: s.run(None, feeds)) for s in sessions]
+    rays, rel = feeds["rays_m"][0], feeds["rel_goal_m"][0]
+    numpy_ms = per_call_ms(lambda: net.decode(net.step(rays, rel).logits, 50))
+    err = np.array([angle_deg(net.decode(net.step(o.ray_distance_m, goal - o.position_m).logits, 50)[0],
+                              sessions[1].run(["direction"], _feeds(o, goal))[0][0].astype(np.float64))
+                    for o in obs])
+    return (f"{name}: network + decoding, NumPy float32 {numpy_ms:.3f} ms | ONNX Runtime float32 "
+            f"{ms[0]:.3f} ms, dynamic int8 {ms[1]:.3f} ms (direction vs float32: mean {err.mean():.2f}°, "
+            f"p95 {np.percentile(err, 95):.2f}°, max {err.max():.2f}°)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", default="sb120")
@@ -131,6 +167,7 @@ def main() -> None:
     obs, goal = observations(a.world, a.steps)
     for name in ("ffn", "sffn"):
         print(report(name, obs, goal))
+        print(onnx_line(name, obs, goal))
 
 
 if __name__ == "__main__":
