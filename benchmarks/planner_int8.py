@@ -41,6 +41,7 @@ from planner.checkpoint import load_model  # noqa: E402
 from planner.learned import limit_threads, weights_path  # noqa: E402
 from planner.npnet import LN_EPS, NumpyNet, run_stack  # noqa: E402
 from training.export import export_onnx  # noqa: E402
+from training.labels import angle_deg  # noqa: E402
 
 MIN_K = 32  # fewest inputs for which torch._weight_int8pack_mm was checked against a float reference
 
@@ -106,13 +107,19 @@ class Int8Net:
         return self.head(run_layers(run_layers(x, self.post, s), self.dec, s))
 
 
-def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0))))
+def reference_directions(net: NumpyNet, obs, goal: np.ndarray) -> np.ndarray:
+    """The float32 query's decoded top-50 direction (K, 3) at each observation."""
+    return np.stack([net.decode(net.step(o.ray_distance_m, goal - o.position_m).logits, 50)[0] for o in obs])
 
 
-def report(name: str, obs, goal: np.ndarray) -> str:
-    """One line of figures for planner ``name``'s shipped weights."""
-    net = NumpyNet(load_model(weights_path(name), expect_arch=name)[0])
+def error_stats(reference: np.ndarray, other) -> str:
+    """Mean, p95 and max angle (degrees) between the rows of ``reference`` and ``other`` (K, 3)."""
+    err = angle_deg(torch.as_tensor(reference), torch.as_tensor(np.asarray(other, np.float64))).numpy()
+    return f"mean {err.mean():.2f}°, p95 {np.percentile(err, 95):.2f}°, max {err.max():.2f}°"
+
+
+def report(name: str, net: NumpyNet, ref: np.ndarray, obs, goal: np.ndarray) -> str:
+    """PyTorch int8 figures of ``net``; ``ref`` = ``reference_directions(net, obs, goal)``."""
     q = Int8Net(net)
     w, b = net.ray[0]
     x = np.asarray(obs[0].ray_distance_m, np.float32) / np.float32(10.0)
@@ -120,13 +127,10 @@ def report(name: str, obs, goal: np.ndarray) -> str:
            per_call_ms(lambda: run_layers(x, [q.ray[0]], net.slope)))
     rays, rel = obs[0].ray_distance_m, goal - obs[0].position_m
     whole = (per_call_ms(lambda: net.step(rays, rel)), per_call_ms(lambda: q.logits(rays, rel)))
-    err = np.array([angle_deg(net.decode(net.step(o.ray_distance_m, goal - o.position_m).logits, 50)[0],
-                              net.decode(q.logits(o.ray_distance_m, goal - o.position_m), 50)[0])
-                    for o in obs])
+    int8_dirs = [net.decode(q.logits(o.ray_distance_m, goal - o.position_m), 50)[0] for o in obs]
     return (f"{name}: first ray layer {w.shape} float32 {big[0]:.3f} ms, int8 {big[1]:.3f} ms | "
             f"whole network float32 {whole[0]:.3f} ms, int8 {whole[1]:.3f} ms | "
-            f"decoded direction int8 vs float32: "
-            f"mean {err.mean():.2f}°, p95 {np.percentile(err, 95):.2f}°, max {err.max():.2f}° "
+            f"decoded direction int8 vs float32: {error_stats(ref, int8_dirs)} "
             f"({len(obs)} readings)")
 
 
@@ -135,10 +139,8 @@ def _feeds(o, goal: np.ndarray) -> dict[str, np.ndarray]:
             "rel_goal_m": np.asarray(goal - o.position_m, np.float32)[None]}
 
 
-def onnx_line(name: str, obs, goal: np.ndarray) -> str:
-    """Batch-1 ONNX Runtime time of the exported network, float32 and dynamic int8, and the int8 error."""
-    model = load_model(weights_path(name), expect_arch=name)[0]
-    net = NumpyNet(model)
+def onnx_line(name: str, model, net: NumpyNet, ref: np.ndarray, obs, goal: np.ndarray) -> str:
+    """Batch-1 ONNX Runtime time of the exported ``model``, float32 and dynamic int8, and the int8 error."""
     feeds = _feeds(obs[0], goal)
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = opts.inter_op_num_threads = 1
@@ -150,12 +152,10 @@ def onnx_line(name: str, obs, goal: np.ndarray) -> str:
     ms = [per_call_ms(lambda s=s: s.run(None, feeds)) for s in sessions]
     rays, rel = feeds["rays_m"][0], feeds["rel_goal_m"][0]
     numpy_ms = per_call_ms(lambda: net.decode(net.step(rays, rel).logits, 50))
-    err = np.array([angle_deg(net.decode(net.step(o.ray_distance_m, goal - o.position_m).logits, 50)[0],
-                              sessions[1].run(["direction"], _feeds(o, goal))[0][0].astype(np.float64))
-                    for o in obs])
+    int8_dirs = [sessions[1].run(["direction"], _feeds(o, goal))[0][0] for o in obs]
     return (f"{name}: network + decoding, NumPy float32 {numpy_ms:.3f} ms | ONNX Runtime float32 "
-            f"{ms[0]:.3f} ms, dynamic int8 {ms[1]:.3f} ms (direction vs float32: mean {err.mean():.2f}°, "
-            f"p95 {np.percentile(err, 95):.2f}°, max {err.max():.2f}°)")
+            f"{ms[0]:.3f} ms, dynamic int8 {ms[1]:.3f} ms "
+            f"(direction vs float32: {error_stats(ref, int8_dirs)})")
 
 
 def main() -> None:
@@ -166,8 +166,11 @@ def main() -> None:
     limit_threads(1)
     obs, goal = observations(a.world, a.steps)
     for name in ("ffn", "sffn"):
-        print(report(name, obs, goal))
-        print(onnx_line(name, obs, goal))
+        model = load_model(weights_path(name), expect_arch=name)[0]
+        net = NumpyNet(model)
+        ref = reference_directions(net, obs, goal)
+        print(report(name, net, ref, obs, goal))
+        print(onnx_line(name, model, net, ref, obs, goal))
 
 
 if __name__ == "__main__":
