@@ -22,9 +22,50 @@ from typing import NamedTuple
 
 import numpy as np
 import torch
+from numba import njit
 from torch import nn
 
 LN_EPS = 1e-5  # torch.nn.LayerNorm default, as the trained model used
+
+
+@njit(cache=True)
+def encode_one(rays_m, rel_goal_m, max_range_m):  # pragma: no cover - compiled
+    """``networks.encode_rays`` / ``encode_goal`` of one sample: rays (n,) m -> min(d, L) / L
+    (n,) float32, NaN and +inf as L, below 0 as 0; x_g - x (3,) m -> (unit vector, D(d, L)) (4,)."""
+    L = np.float32(max_range_m)
+    inv = np.float32(1.0 / max_range_m)
+    r = np.empty(len(rays_m), np.float32)
+    for i in range(len(rays_m)):
+        d = np.float32(rays_m[i])
+        r[i] = (L if not d < L else (d if d > 0 else np.float32(0.0))) * inv
+    g = rel_goal_m.astype(np.float32)
+    d = float(np.sqrt(np.dot(g, g)))
+    L64 = max_range_m
+    scaled = d / (2 * L64) if d <= L64 else 1.0 / (1.0 + np.exp(-2.0 * (d - L64) / L64))
+    out = np.empty(4, np.float32)
+    out[:3] = g / np.float32(max(d, 1e-9))
+    out[3] = scaled
+    return r, out
+
+
+@njit(cache=True)
+def decode_topk_one(logits, directions, k):  # pragma: no cover - compiled
+    """``networks.decode_topk`` of one sample: softmax of logits (n,) float32, the probability-
+    weighted sum of the k most probable of ``directions`` (n, 3), normalised. Of equal
+    probabilities at the k-th place the lowest indices are taken. -> ((3,) float64, (n,) float32)."""
+    n = len(logits)
+    e = np.exp(logits - logits.max())
+    probs = e / e.sum()
+    kth = np.partition(probs, n - k)[n - k]
+    d = np.zeros(3)
+    taken = 0
+    for strict in (True, False):  # first those above the k-th probability, then ties with it
+        for i in range(n):
+            if taken < k and ((probs[i] > kth) if strict else (probs[i] == kth)):
+                for a in range(3):
+                    d[a] += probs[i] * directions[i, a]
+                taken += 1
+    return d / max(np.sqrt(np.dot(d, d)), 1e-12), probs
 
 
 class NpState(NamedTuple):
@@ -96,14 +137,8 @@ class NumpyNet:
 
     def features(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``networks.encode_rays`` / ``encode_goal`` for one sample: (n,) d / L and (4,)."""
-        L = self.cfg.max_range_m
-        # maximum keeps NaN and maps -inf to 0; fmin then maps NaN and +inf to L: min(d, L) / L
-        r = np.fmin(np.maximum(np.asarray(rays_m, np.float32), np.float32(0.0)), np.float32(L))
-        r *= np.float32(1.0 / L)
-        g = np.asarray(rel_goal_m, np.float32)
-        d = float(np.sqrt(np.dot(g, g)))
-        scaled = d / (2 * L) if d <= L else 1.0 / (1.0 + np.exp(-2.0 * (d - L) / L))
-        return r, np.append(g / max(d, 1e-9), np.float32(scaled)).astype(np.float32)
+        return encode_one(np.asarray(rays_m, np.float64), np.asarray(rel_goal_m, np.float64),
+                          float(self.cfg.max_range_m))
 
     def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray, state: NpState | None = None) -> NpOutput:
         """Logits (n,) from one reading; for the RNN also the next state and the LSTM influence."""
@@ -133,8 +168,4 @@ class NumpyNet:
 
     def decode(self, logits: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """(unit direction (3,) float64, probs (n,) float32) as ``networks.decode_topk``."""
-        e = np.exp(logits - logits.max())
-        probs = e / e.sum()
-        top = np.argpartition(probs, len(probs) - k)[-k:]
-        d = probs[top].astype(np.float64) @ self.directions[top]
-        return d / max(np.linalg.norm(d), 1e-12), probs
+        return decode_topk_one(np.asarray(logits, np.float32), self.directions, int(k))

@@ -10,11 +10,11 @@ All vectors are world frame; distances m, velocities m/s, accelerations m/s².
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
+from numba import njit
 
 from planner.base import Observation
 from planner.rmp import soft_norm_h
@@ -60,30 +60,59 @@ DEFAULT_GOAL = GoalConfig()
 
 
 # ---------------------------------------------------------------- obstacle policy (per ray)
+# Per active ray i (d_i < r), with r_i its unit direction and d̂ = −r_i:
+#   w_i = (1 − d_i/r)²                                  metric weight, 0 at d = r
+#   k_i = η_rep·exp(−d_i/ν_rep) + η_damp/(d_i/ν_damp + ε)·max(0, vᵀr_i)²   |f_i|, f_i = k_i·d̂ (m/s²)
+#   c_i = w_i·(k_i/h(k_i))² / N, h = ``soft_norm_h``    A_i = c_i r_i r_iᵀ,  A_i f_i = −c_i k_i r_i
+# Three compiled passes; the two exponentials and the log between them stay NumPy (SIMD), which
+# at ~740 active rays is ~2x faster than one compiled loop of scalar exp/log1p.
 
-def alpha_rep(d_m: np.ndarray, cfg: ObstacleConfig) -> np.ndarray:
-    """Repulsion magnitude ``η_rep·exp(−d/ν_rep)`` (m/s²) at hit distances d (K,)."""
-    return cfg.eta_rep * np.exp(d_m * (-1.0 / cfg.nu_rep_m))
+@njit(cache=True)
+def _gather_rays(ray_dirs, ray_distance_m, velocity_mps, cutoff_m, radius_m, nu_rep_m, eta_damp, nu_damp_m,
+                 eps_damp):  # pragma: no cover - compiled
+    """Pass 1 over N rays: index (K,) of those with d < cutoff; per active ray the repulsion exponent
+    −d/ν_rep, the damping term η_damp/(d/ν_damp + ε)·max(0, vᵀr)² and w(d), all (K,); and whether
+    every distance is ≥ 0 (NaN fails) and every direction finite."""
+    n = len(ray_distance_m)
+    index, exponent, damp, w = np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n)
+    k, ok, dir_sum = 0, True, 0.0
+    for i in range(n):
+        d, r0, r1, r2 = ray_distance_m[i], ray_dirs[i, 0], ray_dirs[i, 1], ray_dirs[i, 2]
+        dir_sum += r0 + r1 + r2  # NaN/inf propagate into the sum
+        ok = ok and d >= 0.0
+        if d < cutoff_m:
+            closing = max(velocity_mps[0] * r0 + velocity_mps[1] * r1 + velocity_mps[2] * r2, 0.0)
+            x = 1.0 - d / radius_m
+            index[k], exponent[k], w[k] = i, d * (-1.0 / nu_rep_m), x * x
+            damp[k] = eta_damp / (d * (1.0 / nu_damp_m) + eps_damp) * (closing * closing)
+            k += 1
+    return index[:k], exponent[:k], damp[:k], w[:k], ok and np.isfinite(dir_sum)
 
 
-def alpha_damp(d_m: np.ndarray, cfg: ObstacleConfig) -> np.ndarray:
-    """Damping gain ``η_damp / (d/ν_damp + ε)`` (1/m) at hit distances d (K,)."""
-    return cfg.eta_damp / (d_m * (1.0 / cfg.nu_damp_m) + cfg.eps_damp)
+@njit(cache=True)
+def _ray_gain(exp_rep, damp, eta_rep, c_soft):  # pragma: no cover - compiled
+    """Pass 2: k = η_rep·exp(−d/ν_rep) + damping (K,) and the soft-norm exponent −2ck (K,)."""
+    k = eta_rep * exp_rep + damp
+    return k, (-2.0 * c_soft) * k
 
 
-def ray_weight(d_m: np.ndarray, radius_m: float) -> np.ndarray:
-    """Metric weight ``w(d) = d²/r² − 2d/r + 1 = (1 − d/r)²`` for d ≤ r, 0 beyond; d (K,)."""
-    x = 1.0 - np.minimum(d_m, radius_m) / radius_m  # r/r == 1 exactly: w(d ≥ r) == 0
-    return x * x
-
-
-def ray_force_gain(d_m: np.ndarray, closing_mps: np.ndarray, cfg: ObstacleConfig) -> np.ndarray:
-    """``k = α_rep(d) + α_damp(d)·max(0, −vᵀd̂)²`` (K,): per-ray ``f = f_rep + f_damp = k·d̂``.
-
-    ``closing_mps`` (K,) is ``−vᵀd̂ = vᵀr`` (speed towards the hit, r the unit ray direction).
-    """
-    closing = np.maximum(closing_mps, 0.0)
-    return alpha_rep(d_m, cfg) + alpha_damp(d_m, cfg) * (closing * closing)
+@njit(cache=True)
+def _sum_rays(ray_dirs, index, k, log_term, w, c_soft, n):  # pragma: no cover - compiled
+    """Pass 3: c_i = w_i (k_i/h_i)² / N with h_i = k_i + c·log1p(exp(−2ck_i)) (``log_term``) and
+    the sums (Σ A_i f_i (3,), Σ A_i (3, 3), c (K,))."""
+    Af, A, c = np.zeros(3), np.zeros((3, 3)), np.empty(len(index))
+    for j in range(len(index)):
+        g = k[j] / (k[j] + c_soft * log_term[j])
+        c[j] = w[j] * (g * g) / max(n, 1)
+        r = (ray_dirs[index[j], 0], ray_dirs[index[j], 1], ray_dirs[index[j], 2])
+        for a in range(3):
+            Af[a] -= c[j] * k[j] * r[a]
+            for b in range(a, 3):
+                A[a, b] += c[j] * r[a] * r[b]
+    for a in range(3):
+        for b in range(a):
+            A[a, b] = A[b, a]
+    return Af, A, c
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,29 +151,27 @@ def check_rays(ray_dirs: np.ndarray, ray_distance_m: np.ndarray) -> None:
 def raycast_obstacle_policy(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, velocity_mps: np.ndarray,
                             cfg: ObstacleConfig = DEFAULT_OBSTACLE, max_range_m: float = np.inf,
                             per_ray: bool = False) -> ObstacleRmp:
-    """Sum of the per-ray obstacle RMPs (natural form), vectorised over rays.
+    """Sum of the per-ray obstacle RMPs (natural form) over the active rays.
 
     ray_dirs (N, 3) unit world-frame directions r_i; ray_distance_m (N,) hit distances (inf = no
     hit); velocity_mps (3,). Ray i is active iff d_i < min(r, max_range_m). With d̂ = −r_i,
-    ``f_i = k_i·d̂`` (``ray_force_gain``), ``s_i = s(f_i)``, ``A_i = w(d_i)·s_i s_iᵀ / N``.
+    ``f_i = k_i·d̂`` (gain k_i above), ``s_i = s(f_i)``, ``A_i = w(d_i)·s_i s_iᵀ / N``.
     As |r_i| = 1, |f_i| = k_i and ``A_i = c_i r_i r_iᵀ`` with ``c_i = w_i (k_i/h(k_i))² / N``.
-    Inactive rays get w = 0 exactly, so they drop out of the sums without a gather/compaction.
+    Inactive rays never enter the sums. Raises ``ValueError`` (``check_rays``) on NaN input.
     """
-    check_rays(ray_dirs, ray_distance_m)
-    n = len(ray_distance_m)
-    cutoff = min(cfg.radius_m, max_range_m)
-    w = ray_weight(ray_distance_m, cfg.radius_m)  # 0 for d ≥ r; d = inf gives k = 0 below, no NaN
-    if cutoff < cfg.radius_m:  # readings at/after the sensor range are misses
-        w[ray_distance_m >= cutoff] = 0.0
-    rt = np.ascontiguousarray(ray_dirs.T)  # (3, N): contiguous rows make the products below ~2× faster
-    k = ray_force_gain(ray_distance_m, velocity_mps @ rt, cfg)
-    g = k / soft_norm_h(k, cfg.c_soft)  # |s(f_i)|
-    c = w * (g * g) * (1.0 / max(n, 1))
-    A = (rt * c) @ rt.T
-    Af = rt @ (c * -k)  # A_i f_i = c_i r_i (r_iᵀ (−k_i r_i)) = −c_i k_i r_i
-    active = np.flatnonzero(w > 0.0) if per_ray else None
-    terms = None if active is None else _ray_terms(active, ray_dirs[active], k[active], c[active], w[active])
-    return ObstacleRmp(Af, A, int(np.count_nonzero(w)), terms)
+    dirs = np.ascontiguousarray(ray_dirs, dtype=np.float64)
+    dist = np.ascontiguousarray(ray_distance_m, dtype=np.float64)
+    v = np.ascontiguousarray(velocity_mps, dtype=np.float64)
+    index, exp_rep, damp, w, ok = _gather_rays(dirs, dist, v, min(cfg.radius_m, max_range_m), cfg.radius_m,
+                                               cfg.nu_rep_m, cfg.eta_damp, cfg.nu_damp_m, cfg.eps_damp)
+    if not ok:
+        check_rays(dirs, dist)
+    np.exp(exp_rep, out=exp_rep)
+    k, soft = _ray_gain(exp_rep, damp, cfg.eta_rep, cfg.c_soft)
+    np.log1p(np.exp(soft, out=soft), out=soft)
+    Af, A, c = _sum_rays(dirs, index, k, soft, w, cfg.c_soft, len(dist))
+    terms = _ray_terms(index, dirs[index], k, c, w) if per_ray else None
+    return ObstacleRmp(Af, A, len(index), terms)
 
 
 def _ray_terms(index: np.ndarray, r: np.ndarray, k: np.ndarray, c: np.ndarray, w: np.ndarray) -> RayTerms:
@@ -161,6 +188,28 @@ def obstacle_policy_of(obs: Observation, cfg: ObstacleConfig = DEFAULT_OBSTACLE,
 
 # ---------------------------------------------------------------- goal policy
 
+@njit(cache=True)
+def _goal_target(position_m, goal_m, direction, guided, direct_radius_m):  # pragma: no cover - compiled
+    rel = goal_m - position_m
+    dist = np.sqrt(np.sum(rel * rel))
+    if not guided or dist < direct_radius_m:
+        return rel
+    n = np.sqrt(np.sum(direction * direction))
+    return direction * (dist / n) if n > 1e-9 else np.zeros(3)
+
+
+@njit(cache=True)
+def _goal_accel(position_m, velocity_mps, goal_m, direction, guided, alpha, beta, c_soft,
+                direct_radius_m):  # pragma: no cover - compiled
+    target = _goal_target(position_m, goal_m, direction, guided, direct_radius_m)
+    z = np.sqrt(np.sum(target * target))
+    return target * (alpha / soft_norm_h(z, c_soft)) - beta * velocity_mps
+
+
+def _vec3(v: np.ndarray | None) -> np.ndarray:
+    return np.zeros(3) if v is None else np.ascontiguousarray(v, dtype=np.float64)
+
+
 def goal_target_vector(position_m: np.ndarray, goal_m: np.ndarray, direction: np.ndarray | None,
                        cfg: GoalConfig = DEFAULT_GOAL) -> np.ndarray:
     """The vector the goal policy soft-normalises (3,): ``‖x_g − x‖·ŷ``, or ``x_g − x`` when
@@ -169,21 +218,18 @@ def goal_target_vector(position_m: np.ndarray, goal_m: np.ndarray, direction: np
     ``direction`` (3,) is renormalised here; a zero direction (undefined, e.g. an unreachable
     cell of the geodesic field) gives a zero vector, i.e. pure damping.
     """
-    rel = goal_m - position_m
-    dist = math.sqrt(rel @ rel)
-    if direction is None or dist < cfg.direct_radius_m:
-        return rel
-    n = math.sqrt(direction @ direction)
-    return direction * (dist / n) if n > 1e-9 else np.zeros(3)
+    return _goal_target(_vec3(position_m), _vec3(goal_m), _vec3(direction), direction is not None,
+                        cfg.direct_radius_m)
 
 
 def goal_policy(position_m: np.ndarray, velocity_mps: np.ndarray, goal_m: np.ndarray,
                 cfg: GoalConfig = DEFAULT_GOAL, direction: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray]:
-    """Goal RMP ``(f = α·s(target) − β·ẋ (3,), A = I (3, 3))``; target from ``goal_target_vector``."""
-    target = goal_target_vector(position_m, goal_m, direction, cfg)
-    z = math.sqrt(target @ target)
-    return target * (cfg.alpha / soft_norm_h(z, cfg.c_soft)) - cfg.beta * velocity_mps, IDENTITY3
+    """Goal RMP ``(f = α·s(target) − β·ẋ (3,), A = I (3, 3))``; target from ``goal_target_vector``,
+    s the soft normalisation with ``soft_norm_h``. One compiled call per control tick."""
+    f = _goal_accel(_vec3(position_m), _vec3(velocity_mps), _vec3(goal_m), _vec3(direction),
+                    direction is not None, cfg.alpha, cfg.beta, cfg.c_soft, cfg.direct_radius_m)
+    return f, IDENTITY3
 
 
 # ---------------------------------------------------------------- direction sources

@@ -28,7 +28,7 @@ from planner.policies import (
     obstacle_policy_of,
 )
 from planner.registry import register
-from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_eig
+from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
 
 if TYPE_CHECKING:
     from scenes.fields import GeodesicField
@@ -88,13 +88,11 @@ class RmpPlanner:
                  A_goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(obstacle-alone acceleration A_obs⁺ Af_obs, combined (A_obs + A_goal)⁺ (Af_obs + A_goal f_goal)).
 
-        With A_goal = I (``IDENTITY3``), A_obs + I has A_obs's eigenvectors and eigenvalues λ + 1,
-        so one eigh serves both (saves ~15 µs per tick); otherwise two generic resolves.
+        With A_goal = I (``IDENTITY3``) one compiled eigen-decomposition serves both
+        (``resolve_with_identity``); otherwise two generic resolves.
         """
         if A_goal is IDENTITY3:
-            lam, vec = np.linalg.eigh(A_obs)
-            return (resolve_eig(Af_obs, lam, vec, self.rmp_cfg),
-                    resolve_eig(Af_obs + f_goal, lam + 1.0, vec, self.rmp_cfg))
+            return resolve_with_identity(Af_obs, A_obs, f_goal, self.rmp_cfg.rtol, self.rmp_cfg.atol)
         return (resolve(Af_obs, A_obs, self.rmp_cfg),
                 resolve(Af_obs + A_goal @ f_goal, A_obs + A_goal, self.rmp_cfg))
 

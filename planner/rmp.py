@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 
 @dataclass(frozen=True)
@@ -32,12 +33,14 @@ class RmpConfig:
 DEFAULT_RMP = RmpConfig()
 
 
-def soft_norm_h(z: np.ndarray | float, c: float) -> np.ndarray | float:
+@njit(cache=True)
+def soft_norm_h(z, c):
     """Soft-norm denominator ``h(z) = z + c·log(1 + exp(−2cz))`` (Ratliff et al. 2018, eq. 9).
 
     ``z`` (...) is a norm (≥ 0, same units as ``c``). For z ≥ 0, exp(−2cz) ∈ (0, 1], so
     ``log1p(exp(·))`` is exact and cannot overflow; it equals ``np.logaddexp(0, −2cz)`` and is
-    ~5× faster over 1024 rays. ``h(0) = c·log 2`` (> 0, so s(0) = 0) and ``h(z) → z`` as z → ∞.
+    ~5× faster over 1024 rays. Compiled, so the policies' kernels call it too (also from
+    Python: z float or array, c float). ``h(0) = c·log 2`` (> 0, so s(0) = 0) and ``h(z) → z`` as z → ∞.
     """
     return z + c * np.log1p(np.exp(-2.0 * c * z))
 
@@ -63,28 +66,34 @@ def to_natural(f: np.ndarray, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.einsum("...ij,...j->...i", A, f), A
 
 
-def resolve_eig(Af: np.ndarray, lam: np.ndarray, vec: np.ndarray, cfg: RmpConfig = DEFAULT_RMP) -> np.ndarray:
-    """``A⁺ (A f)`` (3,) from the eigen-decomposition ``A = vec·diag(lam)·vecᵀ`` (lam (3,), vec (3, 3)).
+@njit(cache=True)
+def _eig_solve(b, lam, vec, shift, rtol, atol):  # pragma: no cover - compiled
+    """``(A + shift·I)⁺ b`` (3,) from ``A = vec·diag(lam)·vecᵀ``: eigenvalues λ + shift with
+    ``|λ + shift| <= max(rtol·max|λ + shift|, atol)`` are dropped (``pinv_sym``'s cut-off)."""
+    mu = lam + shift
+    cutoff = max(rtol * np.abs(mu).max(), atol)
+    out, proj = np.zeros(3), vec.T @ b
+    for j in range(3):
+        if abs(mu[j]) > cutoff:
+            out += vec[:, j] * (proj[j] / mu[j])
+    return out
 
-    Same cut-off as ``pinv_sym``. Lets a caller reuse one decomposition for metrics that share
-    eigenvectors (e.g. ``A`` and ``A + I``).
-    """
-    l0, l1, l2 = lam.tolist()
-    cutoff = max(cfg.rtol * max(abs(l0), abs(l1), abs(l2)), cfg.atol)
-    inv = np.array([1.0 / x if abs(x) > cutoff else 0.0 for x in (l0, l1, l2)])
-    return vec @ (inv * (Af @ vec))
+
+@njit(cache=True)
+def resolve_with_identity(Af, A, f_goal, rtol, atol):  # pragma: no cover - compiled
+    """(``A⁺ Af``, ``(A + I)⁺ (Af + f_goal)``), both (3,), from one eigen-decomposition of the
+    symmetric A (3, 3): A + I has A's eigenvectors and eigenvalues λ + 1. This is the planners'
+    per-tick resolve of an obstacle RMP ``(Af, A)`` with a goal RMP ``(f_goal, I)``."""
+    lam, vec = np.linalg.eigh(A)
+    return _eig_solve(Af, lam, vec, 0.0, rtol, atol), _eig_solve(Af + f_goal, lam, vec, 1.0, rtol, atol)
 
 
 def resolve(Af: np.ndarray, A: np.ndarray, cfg: RmpConfig = DEFAULT_RMP) -> np.ndarray:
-    """Acceleration ``A⁺ (A f)`` (..., 3) of a natural-form RMP ``(Af (..., 3), A (..., 3, 3))``.
-
-    A single (3, 3) metric takes a scalar fast path (``resolve_eig``), as the planners call this
-    every control tick.
-    """
+    """Acceleration ``A⁺ (A f)`` (..., 3) of a natural-form RMP ``(Af (..., 3), A (..., 3, 3))``."""
     if A.ndim != 2:
         return np.einsum("...ij,...j->...i", pinv_sym(A, cfg), Af)
     lam, vec = np.linalg.eigh(A)
-    return resolve_eig(Af, lam, vec, cfg)
+    return _eig_solve(np.asarray(Af, np.float64), lam, vec, 0.0, cfg.rtol, cfg.atol)
 
 
 def sum_natural(f: np.ndarray, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
