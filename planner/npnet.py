@@ -9,7 +9,8 @@ runs the same function with a handful of NumPy calls per layer:
   exactly, and each layer is one mat-vec, one bias add, one dot product and one scale.
 - The LSTM (PyTorch gate order i, f, g, o) is one mat-vec of [W_ih | W_hh] with [x; h].
 - Decoding is ``networks.decode_topk``: softmax, the k most probable directions, their
-  probability-weighted sum, normalised.
+  probability-weighted sum, normalised. It and the input features are one compiled (numba) call
+  each, as a dozen small NumPy calls cost more than the arithmetic.
 
 It is a second implementation of ``HaltonDirectionNet.forward`` for one sample, so
 ``tests/test_npnet.py`` holds it to the PyTorch outputs (logits, LSTM state, influence, decoded
@@ -39,13 +40,36 @@ def encode_one(rays_m, rel_goal_m, max_range_m):  # pragma: no cover - compiled
         d = np.float32(rays_m[i])
         r[i] = (L if not d < L else (d if d > 0 else np.float32(0.0))) * inv
     g = rel_goal_m.astype(np.float32)
-    d = float(np.sqrt(np.dot(g, g)))
+    d = float(np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]))
     L64 = max_range_m
-    scaled = d / (2 * L64) if d <= L64 else 1.0 / (1.0 + np.exp(-2.0 * (d - L64) / L64))
     out = np.empty(4, np.float32)
     out[:3] = g / np.float32(max(d, 1e-9))
-    out[3] = scaled
+    out[3] = d / (2 * L64) if d <= L64 else 1.0 / (1.0 + np.exp(-2.0 * (d - L64) / L64))
     return r, out
+
+
+@njit(cache=True)
+def kth_largest(values, k):  # pragma: no cover - compiled
+    """The k-th largest of ``values`` (n,) (1 ≤ k ≤ n), by quickselect (Hoare partition) on a copy."""
+    a = values.copy()
+    lo, hi, target = 0, len(a) - 1, len(a) - k
+    while lo < hi:
+        pivot, i, j = a[(lo + hi) // 2], lo, hi
+        while i <= j:
+            while a[i] < pivot:
+                i += 1
+            while a[j] > pivot:
+                j -= 1
+            if i <= j:
+                a[i], a[j] = a[j], a[i]
+                i, j = i + 1, j - 1
+        if target <= j:
+            hi = j
+        elif target >= i:
+            lo = i
+        else:  # a[j < t < i] all equal the pivot
+            break
+    return a[target]
 
 
 @njit(cache=True)
@@ -53,19 +77,18 @@ def decode_topk_one(logits, directions, k):  # pragma: no cover - compiled
     """``networks.decode_topk`` of one sample: softmax of logits (n,) float32, the probability-
     weighted sum of the k most probable of ``directions`` (n, 3), normalised. Of equal
     probabilities at the k-th place the lowest indices are taken. -> ((3,) float64, (n,) float32)."""
-    n = len(logits)
     e = np.exp(logits - logits.max())
     probs = e / e.sum()
-    kth = np.partition(probs, n - k)[n - k]
+    kth = kth_largest(probs, k)
     d = np.zeros(3)
     taken = 0
     for strict in (True, False):  # first those above the k-th probability, then ties with it
-        for i in range(n):
+        for i in range(len(probs)):
             if taken < k and ((probs[i] > kth) if strict else (probs[i] == kth)):
                 for a in range(3):
                     d[a] += probs[i] * directions[i, a]
                 taken += 1
-    return d / max(np.sqrt(np.dot(d, d)), 1e-12), probs
+    return d / max(np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), 1e-12), probs
 
 
 class NpState(NamedTuple):
@@ -134,6 +157,7 @@ class NumpyNet:
             lstm = model.lstm
             self.lstm = (np.ascontiguousarray(np.hstack([_f32(lstm.weight_ih_l0), _f32(lstm.weight_hh_l0)])),
                          _f32(lstm.bias_ih_l0) + _f32(lstm.bias_hh_l0))
+        self.decode(self.features(np.ones(len(self.directions)), np.ones(3))[0], 1)  # compile now
 
     def features(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``networks.encode_rays`` / ``encode_goal`` for one sample: (n,) d / L and (4,)."""

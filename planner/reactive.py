@@ -8,6 +8,7 @@ planners (``planner.learned``) a network's direction, all through a ``DirectionS
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import TYPE_CHECKING
 
@@ -26,6 +27,7 @@ from planner.policies import (
     StraightLineDirection,
     goal_policy,
     obstacle_policy_of,
+    raycast_obstacle_policy,
 )
 from planner.registry import register
 from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
@@ -35,6 +37,18 @@ if TYPE_CHECKING:
     from scenes.scene import Scene
 
 GOAL_MATCH_TOL_M = 1e-6  # a passed geodesic field must have been computed for this goal
+
+
+@functools.cache
+def compile_step_kernels() -> None:
+    """Compile (or load from numba's on-disk cache) the step's kernels once per process, so that no
+    timed step pays for it (about 10 s on the first run after an install, well under 1 s after)."""
+    one_ray = np.array([[1.0, 0.0, 0.0]])
+    ob = raycast_obstacle_policy(one_ray, np.array([1.0]), np.zeros(3))
+    one_ray.flags.writeable = False  # the sensor's directions are read-only: numba types them apart
+    raycast_obstacle_policy(one_ray, np.array([1.0]), np.zeros(3))
+    f_goal, _ = goal_policy(np.zeros(3), np.zeros(3), np.ones(3), DEFAULT_GOAL, np.ones(3))
+    resolve_with_identity(ob.Af, ob.A, f_goal, DEFAULT_RMP.rtol, DEFAULT_RMP.atol)
 
 
 class RmpPlanner:
@@ -49,6 +63,7 @@ class RmpPlanner:
         self.goal_cfg = goal
         self.rmp_cfg = rmp
         self._goal_m: np.ndarray | None = None
+        compile_step_kernels()
 
     def reset(self, scene: Scene | None, goal_m, geodesic: GeodesicField | None = None) -> None:
         """Start an episode towards ``goal_m`` (3,); the geodesic is used/computed only if needed."""

@@ -72,10 +72,12 @@ def _eig_solve(b, lam, vec, shift, rtol, atol):  # pragma: no cover - compiled
     ``|λ + shift| <= max(rtol·max|λ + shift|, atol)`` are dropped (``pinv_sym``'s cut-off)."""
     mu = lam + shift
     cutoff = max(rtol * np.abs(mu).max(), atol)
-    out, proj = np.zeros(3), vec.T @ b
+    out = np.zeros(3)
     for j in range(3):
         if abs(mu[j]) > cutoff:
-            out += vec[:, j] * (proj[j] / mu[j])
+            coef = (vec[0, j] * b[0] + vec[1, j] * b[1] + vec[2, j] * b[2]) / mu[j]  # (vecᵀ b)_j / μ_j
+            for a in range(3):
+                out[a] += vec[a, j] * coef
     return out
 
 

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from planner.networks import HaltonDirectionNet, LearnedDirection, network_config
-from planner.npnet import NumpyNet, centred_layers, run_stack
+from planner.npnet import NumpyNet, centred_layers, decode_topk_one, kth_largest, run_stack
 from sim.halton import halton_directions
 
 torch.set_num_threads(1)
@@ -76,3 +76,26 @@ def test_learned_direction_engines_agree_and_reject_unknown():
         assert sa.lstm_influence == pytest.approx(sb.lstm_influence, abs=1e-5)
     with pytest.raises(ValueError, match="engine"):
         LearnedDirection(net, engine="tensorrt")
+
+
+def test_decode_topk_hand_case_with_ties():
+    """Softmax of (0, ln 2, ln 2, ln 2, ln 4) is (1, 2, 2, 2, 4) / 11. Top 3: index 4 and the two
+    lowest of the tied 1, 2, 3; direction ∝ 4/11·e_z + 2/11·e_x + 2/11·e_y."""
+    logits = np.log(np.array([1.0, 2.0, 2.0, 2.0, 4.0], np.float32))
+    dirs = np.array([[0, 0, -1], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, 0, 1]], np.float64)
+    d, probs = decode_topk_one(logits, dirs, 3)
+    np.testing.assert_allclose(probs, np.array([1, 2, 2, 2, 4]) / 11, rtol=1e-6)
+    np.testing.assert_allclose(d, np.array([2.0, 2.0, 4.0]) / np.sqrt(24.0), rtol=1e-6)
+    d5, _ = decode_topk_one(logits, dirs, 5)  # all five: the x components cancel
+    np.testing.assert_allclose(d5, np.array([0.0, 2.0, 3.0]) / np.sqrt(13.0), rtol=1e-6, atol=1e-7)
+
+
+def test_kth_largest_against_sort_with_ties():
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        n = int(rng.integers(1, 80))
+        x = rng.integers(0, 12, n).astype(np.float32)  # many ties
+        k = int(rng.integers(1, n + 1))
+        assert kth_largest(x, k) == np.sort(x)[n - k]
+    x = rng.random(1024).astype(np.float32)
+    assert kth_largest(x, 50) == np.partition(x, 1024 - 50)[1024 - 50]

@@ -163,6 +163,12 @@ def test_bad_ray_distances_raise(dist):
         raycast_obstacle_policy(np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.array(dist), np.zeros(3))
 
 
+def test_non_finite_ray_direction_raises():  # also a direction of an inactive (far) ray
+    dirs = np.array([[1.0, 0, 0], [np.nan, 0, 0]])
+    with pytest.raises(ValueError, match="1 non-finite directions"):
+        raycast_obstacle_policy(dirs, np.array([1.0, np.inf]), np.zeros(3))
+
+
 def test_nan_rays_raise_in_planner():
     p = make_planner("baseline")
     p.reset(None, np.array([5.0, 0, 0]))
