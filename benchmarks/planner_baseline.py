@@ -1,8 +1,8 @@
 """Single-thread query time of the baseline planner step (target ≤ 0.2 ms at 1024 rays).
 
-Usage: ``python benchmarks/planner_baseline.py [--rays 1024] [--steps 3000]``; or call
+Usage: ``python -m benchmarks.planner_baseline [--rays 1024] [--steps 3000]``; or call
 ``baseline_query_benchmark()`` (returns a dict of stats per case). BLAS/OpenMP threads are pinned to
-1 before numpy is imported (when run as a script; callers should do the same).
+1 before numpy is imported (when run as a module; callers should do the same).
 """
 
 from __future__ import annotations
