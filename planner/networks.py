@@ -299,6 +299,12 @@ class LearnedDirection:
             extras["lstm_influence"] = np.array([s.lstm_influence])
         return s.direction, extras
 
+    def memory_bytes(self) -> int:
+        """Bytes of the weights the engine reads per query."""
+        if self._np is not None:
+            return self._np.weight_bytes()
+        return sum(p.numel() * p.element_size() for p in self.model.parameters())
+
     def _check_dirs(self, ray_dirs: np.ndarray) -> None:
         ref = self.model.directions.cpu().numpy()
         if ray_dirs.shape != ref.shape or not np.allclose(ray_dirs, ref, atol=1e-5):

@@ -190,6 +190,11 @@ class NumpyNet:
         z += b
         return z
 
+    def weight_bytes(self) -> int:
+        """Bytes of float32 weights and biases read per query."""
+        layers = [*self.ray, *self.goal, *self.pre, *self.post, *self.decoder, (self.head_w, self.head_b)]
+        return sum(w.nbytes + b.nbytes for w, b in layers + ([self.lstm] if self.lstm else []))
+
     def decode(self, logits: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """(unit direction (3,) float64, probs (n,) float32) as ``networks.decode_topk``."""
         return decode_topk_one(np.asarray(logits, np.float32), self.directions, int(k))

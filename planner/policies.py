@@ -251,6 +251,10 @@ class DirectionSource(Protocol):
     def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         ...
 
+    def memory_bytes(self) -> int:
+        """Bytes held beyond the current reading: network weights or the map (after ``reset``)."""
+        ...
+
 
 class StraightLineDirection:
     """ŷ = (x_g − x)/‖x_g − x‖: the plain goal policy of the baseline."""
@@ -264,6 +268,9 @@ class StraightLineDirection:
         rel = goal_m - obs.position_m
         n = float(np.sqrt(rel @ rel))
         return (rel / n if n > 1e-12 else np.zeros(3)), {}
+
+    def memory_bytes(self) -> int:
+        return 0
 
 
 class GeodesicDirection:
@@ -284,3 +291,7 @@ class GeodesicDirection:
             raise RuntimeError("GeodesicDirection: call reset() before direction()")
         y = self._field.direction_at(obs.position_m[None])[0]
         return y, {"geodesic_direction": y}
+
+    def memory_bytes(self) -> int:
+        f = self._field
+        return 0 if f is None else f.distance_m.nbytes + f.direction.nbytes

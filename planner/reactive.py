@@ -77,6 +77,10 @@ class RmpPlanner:
         self.direction_source.reset(scene, goal, geodesic)
         self._goal_m = goal
 
+    def memory_bytes(self) -> int:
+        """What the planner holds beyond a reading (weights or map; ``DirectionSource.memory_bytes``)."""
+        return self.direction_source.memory_bytes()
+
     def _geodesic_for(self, scene, goal: np.ndarray, geodesic):
         if geodesic is None:
             if scene is None:

@@ -24,7 +24,7 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # rnn's edge over the ffn is not significant (+4/-1, p 0.38; +5/-1, p 0.22), in sun3d it loses 21
 # episodes the ffn solves (p < 1e-6), so the ffn leads; sffn trails the ffn on both generated worlds
 BEST_ORDER = ("ffn", "rnn", "sffn", "baseline")
-PLANNER_MODULES = ("planner.reactive", "planner.learned")
+PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 
 
 class UnknownPlannerError(KeyError, ValueError):

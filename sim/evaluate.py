@@ -31,7 +31,7 @@ from sim.sensor import SensorConfig
 COLUMNS = ("world", "planner", "weights", "dynamics", "protocol", "seed", "noise_std", "n_rays", "max_steps",
            "episode",
            "start_x", "start_y", "start_z", "goal_x", "goal_y", "goal_z", "outcome", "steps", "sim_time_s",
-           "path_length_m", "min_clearance_m", "query_ms_mean", "query_ms_p95", "wall_s")
+           "path_length_m", "min_clearance_m", "query_ms_mean", "query_ms_p95", "query_ms_max", "wall_s")
 # must match to resume into a file; "weights" (planner_identity) is "" for planners without weights
 # and in files written before the column existed
 IDENTITY = ("planner", "weights", "dynamics", "protocol", "seed", "noise_std", "n_rays", "max_steps")

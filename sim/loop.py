@@ -57,6 +57,11 @@ class EpisodeResult:
     def query_ms_p95(self) -> float:
         return float(1e3 * np.percentile(self.query_s, 95)) if len(self.query_s) else float("nan")
 
+    @property
+    def query_ms_max(self) -> float:
+        """The slowest query: a map-based planner's planning step."""
+        return float(1e3 * self.query_s.max()) if len(self.query_s) else float("nan")
+
 
 def _planner_state(vehicle: Vehicle, state: VehicleState) -> tuple[np.ndarray, np.ndarray]:
     """Position and velocity (3,) the planner integrates from: a tracking vehicle's ``reference``

@@ -11,6 +11,10 @@
   same episodes (same world, protocol and seed): the episodes only one of them solved, and the exact
   two-sided McNemar p-value of the difference. Paired episodes separate planners that overlapping
   per-planner intervals cannot.
+- ``compare CSV... --out F.md``: the planners side by side as in the paper's comparison with the
+  map-based planners (``rrt_star``, ``chomp``): success, length and time of successful runs, mean
+  query per step, the slowest query (a map-based planner's planning step) and the memory each
+  planner holds (its weights or its map, ``RmpPlanner.memory_bytes`` after a reset in the world).
 - ``direction CSV... --axis y --out F.md``: success split by the direction of travel, the sign of
   (goal - start) along one world axis. In a small scan the random protocol's pairs (>= 3 m apart, no
   line of sight) fall at the two ends of the room, so its episodes are mostly one route flown both
@@ -32,6 +36,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -69,6 +74,34 @@ def table(csvs: list[Path]) -> str:
                      f"{s['outcomes']['collision']} | {s['outcomes']['timeout']} | "
                      f"{_fmt(s['success_path_length_m'])} | {_fmt(s['success_sim_time_s'])} | "
                      f"{_fmt(s['query_ms_mean'], 3)} |")
+    return "\n".join(lines) + "\n"
+
+
+def planner_memory_mb(planner: str, row: dict) -> float:
+    """MB ``planner`` holds after a reset in the world and towards the goal of evaluation ``row``."""
+    from planner.registry import make_planner
+    from scenes.scene import load_scene
+
+    p = make_planner(planner)
+    p.reset(load_scene(row["world"]), np.array([float(row[k]) for k in ("goal_x", "goal_y", "goal_z")]))
+    return p.memory_bytes() / 1e6
+
+
+def compare(csvs: list[Path]) -> str:
+    lines = ["| world | planner | episodes | success [95% CI] | length (m) | time (s) | query per step (ms) "
+             "| slowest query (ms) | memory (MB) |", "|" + "---|" * 9]
+    for path in csvs:
+        rows = read_rows(path)
+        if not rows:
+            continue
+        s, r0 = summarise(rows), rows[0]
+        lo, hi = s["success_ci95"]
+        slowest = [float(r["query_ms_max"]) for r in rows if r.get("query_ms_max")]
+        lines.append(f"| {world_label(r0)} | {r0['planner']} | {s['episodes']} | "
+                     f"{s['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] | {_fmt(s['success_path_length_m'])} | "
+                     f"{_fmt(s['success_sim_time_s'])} | {_fmt(s['query_ms_mean'], 3)} | "
+                     f"{_fmt(float(np.mean(slowest)) if slowest else float('nan'), 1)} | "
+                     f"{planner_memory_mb(r0['planner'], r0):.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -229,7 +262,7 @@ def direction(csvs: list[Path], axis: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.report", description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=("table", "paired", "direction", *SWEEPS))
+    ap.add_argument("kind", choices=("table", "compare", "paired", "direction", *SWEEPS))
     ap.add_argument("csv", nargs="+", type=Path)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--ref", default="baseline", help="reference planner of 'paired' and 'density'")
@@ -241,6 +274,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if a.kind == "table":
         a.out.write_text(table(a.csv))
+    elif a.kind == "compare":
+        a.out.write_text(compare(a.csv))
     elif a.kind == "paired":
         a.out.write_text(paired(a.csv, a.ref))
     elif a.kind == "direction":

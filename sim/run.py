@@ -65,7 +65,8 @@ def result_record(cfg: RunConfig, episode: Episode, result: EpisodeResult) -> di
             "outcome": result.outcome.value, "steps": result.steps,
             "sim_time_s": round(result.sim_time_s, 4), "path_length_m": round(result.path_length_m, 4),
             "min_clearance_m": round(result.min_clearance_m, 4),
-            "query_ms_mean": round(result.query_ms_mean, 4), "query_ms_p95": round(result.query_ms_p95, 4)}
+            "query_ms_mean": round(result.query_ms_mean, 4), "query_ms_p95": round(result.query_ms_p95, 4),
+            "query_ms_max": round(result.query_ms_max, 4)}
 
 
 def default_log_path(cfg: RunConfig, world_name: str) -> Path:
