@@ -98,3 +98,25 @@ def test_density_pairs_each_planner_with_the_reference_at_the_same_count(tmp_pat
     assert "| ffn (sphere_box) | 50 | 3 | 1.00 [0.44, 1.00] | 3 | +1 / −0 | 1 |" in rows
     assert "| ffn (sphere_box) | 80 | 3 | 0.67 [0.21, 0.94] | 3 | +2 / −0 | 0.5 |" in rows
     assert "| baseline (sphere_box) | 80 | 3 | 0.00 [0.00, 0.56] | – | – | – |" in rows
+
+
+def test_compare_reports_slowest_query_and_each_planners_memory(tmp_path, scene_cache):
+    from scenes.scene import load_scene
+
+    rows = []
+    for planner, slowest in (("baseline", ("0.2", "0.4")), ("rrt_star", ("900.0", "1100.0"))):
+        path = _csv(tmp_path / f"{planner}.csv", planner, "st", world="sphere_box:0")
+        with path.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+        for r, q in zip(rows, slowest, strict=True):
+            r |= {"world": "sphere_box:0:0", "query_ms_max": q, "goal_x": "5", "goal_y": "5", "goal_z": "5"}
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, evaluate.COLUMNS)
+            w.writeheader()
+            w.writerows(rows)
+    text = report.compare([tmp_path / "baseline.csv", tmp_path / "rrt_star.csv"])
+    base, rrt = (line.split(" | ") for line in text.splitlines()[2:4])
+    esdf_mb = load_scene("sphere_box:0:0").esdf.distance_m.nbytes / 1e6
+    assert base[1] == "baseline" and base[7] == "0.3" and base[8] == "0.00 |"
+    assert rrt[1] == "rrt_star" and rrt[7] == "1000.0" and rrt[8] == f"{esdf_mb:.2f} |"
+    assert rrt[3].startswith("0.50 [")
