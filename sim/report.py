@@ -58,20 +58,25 @@ def _fmt(x: float, nd: int = 2) -> str:
     return "–" if x != x else f"{x:.{nd}f}"
 
 
+def _runs(csvs: list[Path]):
+    """(rows, summary, first row, "rate [lo, hi]") of every CSV that has rows."""
+    for path in csvs:
+        rows = read_rows(path)
+        if rows:
+            s = summarise(rows)
+            lo, hi = s["success_ci95"]
+            yield rows, s, rows[0], f"{s['success_rate']:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
 def table(csvs: list[Path]) -> str:
     lines = ["| world | planner | dynamics | episodes | success [95% CI] | paper | collision | timeout "
              "| length (m) | time (s) | query (ms) |", "|" + "---|" * 11]
-    for path in csvs:
-        rows = read_rows(path)
-        if not rows:
-            continue
-        s, r0 = summarise(rows), rows[0]
+    for _, s, r0, rate in _runs(csvs):
         world = world_label(r0)
         paper = PAPER_SUCCESS.get((world, r0["planner"])) if r0["dynamics"] == "pointmass" else None
-        lo, hi = s["success_ci95"]
-        lines.append(f"| {world} | {r0['planner']} | {r0['dynamics']} | {s['episodes']} | "
-                     f"{s['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] | {_fmt(paper) if paper else '–'} | "
-                     f"{s['outcomes']['collision']} | {s['outcomes']['timeout']} | "
+        lines.append(f"| {world} | {r0['planner']} | {r0['dynamics']} | {s['episodes']} | {rate} | "
+                     f"{_fmt(paper) if paper else '–'} | {s['outcomes']['collision']} | "
+                     f"{s['outcomes']['timeout']} | "
                      f"{_fmt(s['success_path_length_m'])} | {_fmt(s['success_sim_time_s'])} | "
                      f"{_fmt(s['query_ms_mean'], 3)} |")
     return "\n".join(lines) + "\n"
@@ -90,16 +95,11 @@ def planner_memory_mb(planner: str, row: dict) -> float:
 def compare(csvs: list[Path]) -> str:
     lines = ["| world | planner | episodes | success [95% CI] | length (m) | time (s) | query per step (ms) "
              "| slowest query (ms) | memory (MB) |", "|" + "---|" * 9]
-    for path in csvs:
-        rows = read_rows(path)
-        if not rows:
-            continue
-        s, r0 = summarise(rows), rows[0]
-        lo, hi = s["success_ci95"]
+    for rows, s, r0, rate in _runs(csvs):
         slowest = [float(r["query_ms_max"]) for r in rows if r.get("query_ms_max")]
-        lines.append(f"| {world_label(r0)} | {r0['planner']} | {s['episodes']} | "
-                     f"{s['success_rate']:.2f} [{lo:.2f}, {hi:.2f}] | {_fmt(s['success_path_length_m'])} | "
-                     f"{_fmt(s['success_sim_time_s'])} | {_fmt(s['query_ms_mean'], 3)} | "
+        lines.append(f"| {world_label(r0)} | {r0['planner']} | {s['episodes']} | {rate} | "
+                     f"{_fmt(s['success_path_length_m'])} | {_fmt(s['success_sim_time_s'])} | "
+                     f"{_fmt(s['query_ms_mean'], 3)} | "
                      f"{_fmt(float(np.mean(slowest)) if slowest else float('nan'), 1)} | "
                      f"{planner_memory_mb(r0['planner'], r0):.2f} |")
     return "\n".join(lines) + "\n"
