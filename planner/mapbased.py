@@ -224,7 +224,8 @@ def lookahead_point(path_m: np.ndarray, position_m: np.ndarray, progress: int,
 
 class PathDirection:
     """``DirectionSource`` of the map-based planners: plans on the scene's ESDF at the first step,
-    then points to ``lookahead_point``. Extras: ``plan_found`` and ``plan_s`` at the planning step."""
+    then points to ``lookahead_point``. Extras at the planning step: ``plan_found``, ``plan_s`` and
+    ``plan_path_m`` (K, 3) (logged as ``/planner/path``)."""
 
     needs_geodesic = False
 
@@ -247,7 +248,7 @@ class PathDirection:
             start, goal = np.asarray(obs.position_m, float), np.asarray(goal_m, float)
             self.plan = self.plan_fn(self.esdf, start, goal, self.cfg)
             extras = {"plan_found": np.array([float(self.plan.found)]),
-                      "plan_s": np.array([self.plan.plan_s])}
+                      "plan_s": np.array([self.plan.plan_s]), "plan_path_m": self.plan.path_m}
         if not self.plan.found:
             return np.zeros(3), extras
         target, self._progress = lookahead_point(self.plan.path_m, obs.position_m, self._progress,

@@ -6,7 +6,8 @@ Foxglove's timeline is sim time (it starts at the epoch, 1970-01-01, for t = 0).
 
 Topics (schema): ``/world`` (foxglove.SceneUpdate, once), ``/start`` and ``/goal`` (SceneUpdate
 spheres, once), ``/tf`` (foxglove.FrameTransform world -> base_link), ``/pose`` (foxglove.PoseInFrame),
-``/trajectory`` (SceneUpdate line strip of the path so far), ``/rays`` (foxglove.PointCloud of ray hits,
+``/trajectory`` (SceneUpdate line strip of the path so far), ``/planner/path`` (SceneUpdate line
+strip of a map-based planner's plan, once), ``/rays`` (foxglove.PointCloud of ray hits,
 fields x, y, z, distance), ``/rmp`` (SceneUpdate arrows, one entity per policy), ``/metrics`` (JSON with
 a JSON schema), ``/planner/output`` (PointCloud x, y, z, probability) and scalar JSON topics such as
 ``/planner/lstm_influence``.
@@ -82,6 +83,7 @@ class LoggerConfig:
     start_rgba: RGBA = (0.1, 0.8, 0.2, 0.9)
     goal_rgba: RGBA = (0.9, 0.15, 0.15, 0.9)
     trajectory_rgba: RGBA = (1.0, 0.85, 0.1, 1.0)
+    plan_rgba: RGBA = (0.2, 0.8, 1.0, 0.9)
     resolved_rgba: RGBA = (1.0, 1.0, 1.0, 1.0)
     marker_diameter_m: float = 0.3
     trajectory_thickness_px: float = 3.0
@@ -252,6 +254,7 @@ def git_state() -> tuple[str, str]:
 
 _CHANNEL_TYPES = {"/world": fch.SceneUpdateChannel, "/start": fch.SceneUpdateChannel,
                   "/goal": fch.SceneUpdateChannel, "/trajectory": fch.SceneUpdateChannel,
+                  "/planner/path": fch.SceneUpdateChannel,
                   "/rmp": fch.SceneUpdateChannel, "/tf": fch.FrameTransformChannel,
                   "/pose": fch.PoseInFrameChannel, "/rays": fch.PointCloudChannel,
                   "/planner/output": fch.PointCloudChannel}
@@ -409,12 +412,20 @@ class EpisodeLogger:
         if len(pts) > self.cfg.trajectory_max_points:
             idx = np.linspace(0, len(pts) - 1, self.cfg.trajectory_max_points).round().astype(int)
             pts = pts[idx]
+        self._line_strip("/trajectory", "path", t_s, pts, self.cfg.trajectory_rgba)
+
+    def log_planned_path(self, t_s: float, points_m) -> None:
+        """``/planner/path``: a map-based planner's plan ``points_m`` (K, 3) m, as one line strip."""
+        self._line_strip("/planner/path", "plan", t_s, np.asarray(points_m, float).reshape(-1, 3),
+                         self.cfg.plan_rgba)
+
+    def _line_strip(self, topic: str, entity_id: str, t_s: float, pts: np.ndarray, rgba: RGBA) -> None:
         t = sim_time_ns(t_s)
         line = fm.LinePrimitive(type=fm.LinePrimitiveLineType.LineStrip, pose=_pose(np.zeros(3)),
                                 thickness=self.cfg.trajectory_thickness_px, scale_invariant=True,
-                                points=_points(pts), color=_color(self.cfg.trajectory_rgba))
-        entity = fm.SceneEntity(timestamp=_stamp(t), frame_id=WORLD_FRAME, id="path", lines=[line])
-        self._log("/trajectory", fm.SceneUpdate(entities=[entity]), t)
+                                points=_points(pts), color=_color(rgba))
+        entity = fm.SceneEntity(timestamp=_stamp(t), frame_id=WORLD_FRAME, id=entity_id, lines=[line])
+        self._log(topic, fm.SceneUpdate(entities=[entity]), t)
 
     def log_rays(self, t_s: float, origin_m, dirs, distance_m, max_range_m: float) -> None:
         """``/rays``: hit points ``origin + dirs * distance`` for rays with distance < ``max_range_m``.

@@ -98,6 +98,8 @@ def _log_step(logger: EpisodeLogger, k: int, cfg: EpisodeConfig, obs: Observatio
         logger.log_direction_distribution(t, obs.position_m, obs.ray_dirs, plan.extras["network_probs"])
     if "lstm_influence" in plan.extras:
         logger.log_scalar("/planner/lstm_influence", t, _scalar(plan.extras["lstm_influence"]))
+    if "plan_path_m" in plan.extras:  # a map-based planner's plan, at its planning step
+        logger.log_planned_path(t, plan.extras["plan_path_m"])
     if k % cfg.log_trajectory_every == 0:
         logger.log_trajectory(t, np.asarray(path))
     logger.log_metrics(t, metrics)

@@ -232,7 +232,16 @@ def test_sigterm_leaves_finalised_file(tmp_path):
     assert not s.recovered and s.topics["/pose"].count > 200 and s.metadata["run"]["seed"] == "0"
 
 
-def test_sigint_finalises_then_raises_keyboard_interrupt(tmp_path):
+@pytest.fixture
+def default_sigint():
+    """Python's default SIGINT handler for the test: a shell's background job inherits SIGINT
+    ignored, and the logger leaves an ignored signal ignored (by design)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_sigint_finalises_then_raises_keyboard_interrupt(tmp_path, default_sigint):
     path = tmp_path / "int.mcap"
     with pytest.raises(KeyboardInterrupt):
         with EpisodeLogger(path, {"seed": "2"}) as log:

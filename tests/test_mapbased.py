@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from planner.mapbased import (
     DEFAULT_MAP_PLAN,
@@ -22,6 +23,7 @@ from scenes.generators import boundary_walls
 from scenes.registry import WorldSpec
 from scenes.scene import Scene
 from scenes.world import Box, World
+from sim.log import EpisodeLogger
 from sim.loop import EpisodeConfig, Outcome, run_episode
 from sim.sensor import RaySensor, SensorConfig
 from sim.vehicles import make_vehicle
@@ -90,8 +92,9 @@ def test_no_plan_from_inside_an_obstacle(sphere_esdf, plan):
     assert not out.found and out.path_m.shape == (0, 3)
 
 
-def test_rrt_star_planner_flies_around_a_wall_that_traps_the_baseline():
-    """The wall of ``test_closed_loop``: the baseline stops in front of it (tested there)."""
+def test_rrt_star_planner_flies_around_a_wall_that_traps_the_baseline(tmp_path):
+    """The wall of ``test_closed_loop``: the baseline stops in front of it (tested there). The plan
+    is logged once, as ``/planner/path``."""
     wall = Box((5.0, 5.0, 5.0), (0.3, 4.0, 4.0))
     world = World("wall", (-0.2,) * 3, (10.2,) * 3, (wall, *boundary_walls(-0.2, 10.2, 0.2)),
                   meta={"n_walls": 6})
@@ -99,8 +102,12 @@ def test_rrt_star_planner_flies_around_a_wall_that_traps_the_baseline():
     vehicle = make_vehicle("pointmass", scene)
     sensor = RaySensor(vehicle.model, SensorConfig(), exclude_body=vehicle.body_id)
     planner = make_planner("rrt_star")
-    r = run_episode(scene, planner, vehicle, sensor, np.array([2.0, 5.0, 5.0]), np.array([8.0, 5.0, 5.0]),
-                    EpisodeConfig(max_steps=600))
+    with EpisodeLogger(tmp_path / "rrt.mcap", {"planner": "rrt_star"}) as logger:
+        r = run_episode(scene, planner, vehicle, sensor, np.array([2.0, 5.0, 5.0]), np.array([8.0, 5.0, 5.0]),
+                        EpisodeConfig(max_steps=600), logger=logger)
     assert r.outcome is Outcome.SUCCESS and r.min_clearance_m > 0.0
     assert planner.direction_source.plan.found
     assert r.query_ms_max > 10 * np.median(1e3 * r.query_s)   # the planning step stands out
+    with (tmp_path / "rrt.mcap").open("rb") as f:
+        plans = list(make_reader(f).iter_messages(topics=["/planner/path"]))
+    assert len(plans) == 1
