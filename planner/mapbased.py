@@ -93,6 +93,44 @@ def _clearance_for(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray, cfg: Map
 
 # ------------------------------------------------------------------------------------- RRT*
 
+def nearest_cell_validity(esdf: Esdf, clearance_m: float):
+    """(``valid(state) -> bool``: the ESDF's nearest cell to the state is at least ``clearance_m``
+    (outside the grid is invalid), a one-item list counting its calls). Pure Python on nested lists,
+    the fastest lookup from OMPL's callback."""
+    free = (esdf.distance_m >= clearance_m).tolist()
+    top = [n - 1 for n in esdf.distance_m.shape]
+    (o0, o1, o2), inv, calls = esdf.grid.origin_m.tolist(), 1.0 / esdf.grid.voxel_m, [0]
+
+    def valid(s) -> bool:
+        calls[0] += 1
+        i, j, k = round((s[0] - o0) * inv), round((s[1] - o1) * inv), round((s[2] - o2) * inv)
+        return 0 <= i <= top[0] and 0 <= j <= top[1] and 0 <= k <= top[2] and free[i][j][k]
+
+    return valid, calls
+
+
+def _ompl_setup(esdf: Esdf, valid, start_m: np.ndarray, goal_m: np.ndarray, check_step_m: float):
+    """An OMPL ``SimpleSetup`` in R³ over the ESDF grid's bounds, with start, goal and checker."""
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    space, bounds = ob.RealVectorStateSpace(3), ob.RealVectorBounds(3)
+    lo = esdf.grid.origin_m
+    hi = lo + esdf.grid.voxel_m * (np.array(esdf.distance_m.shape) - 1)
+    for a in range(3):
+        bounds.setLow(a, float(lo[a]))
+        bounds.setHigh(a, float(hi[a]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    ss.setStateValidityChecker(valid)
+    ss.getSpaceInformation().setStateValidityCheckingResolution(check_step_m / space.getMaximumExtent())
+    start, goal = space.allocState(), space.allocState()
+    for a in range(3):
+        start[a], goal[a] = float(start_m[a]), float(goal_m[a])
+    ss.setStartAndGoalStates(start, goal)
+    return ss
+
+
 def plan_rrt_star(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray,
                   cfg: MapPlanConfig = DEFAULT_MAP_PLAN) -> MapPlan:
     """OMPL RRT* from ``start_m`` to ``goal_m`` (3,) within ``cfg.rrt_checks`` validity checks."""
@@ -104,41 +142,17 @@ def plan_rrt_star(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray,
     clearance = _clearance_for(esdf, start_m, goal_m, cfg)
     if not clearance > 0:
         return MapPlan(np.zeros((0, 3)), False, time.perf_counter() - t0, 0)
-    free = (esdf.distance_m >= clearance).tolist()  # nested lists: the fastest lookup from Python
-    grid, top, checks = esdf.grid, [n - 1 for n in esdf.distance_m.shape], [0]
-    (o0, o1, o2), inv = grid.origin_m.tolist(), 1.0 / grid.voxel_m
-    shape = np.array(top)
-
-    def valid(s) -> bool:  # nearest ESDF cell at least the clearance
-        checks[0] += 1
-        i, j, k = round((s[0] - o0) * inv), round((s[1] - o1) * inv), round((s[2] - o2) * inv)
-        return 0 <= i <= top[0] and 0 <= j <= top[1] and 0 <= k <= top[2] and free[i][j][k]
-
-    space = ob.RealVectorStateSpace(3)
-    bounds = ob.RealVectorBounds(3)
-    hi = grid.origin_m + grid.voxel_m * shape
-    for a in range(3):
-        bounds.setLow(a, float(grid.origin_m[a]))
-        bounds.setHigh(a, float(hi[a]))
-    space.setBounds(bounds)
-    ss = og.SimpleSetup(space)
-    ss.setStateValidityChecker(valid)
-    si = ss.getSpaceInformation()
-    si.setStateValidityCheckingResolution(cfg.check_step_m / space.getMaximumExtent())
-    start, goal = space.allocState(), space.allocState()
-    for a in range(3):
-        start[a], goal[a] = float(start_m[a]), float(goal_m[a])
-    ss.setStartAndGoalStates(start, goal)
+    valid, checks = nearest_cell_validity(esdf, clearance)
+    ss = _ompl_setup(esdf, valid, start_m, goal_m, cfg.check_step_m)
     ou.setLogLevel(ou.LogLevel.LOG_NONE)  # re-seeding logs an error but takes effect (tested)
     ou.RNG.setSeed(cfg.seed + 1)           # OMPL ignores a zero seed
-    ss.setPlanner(og.RRTstar(si))
+    ss.setPlanner(og.RRTstar(ss.getSpaceInformation()))
     ss.solve(ob.PlannerTerminationCondition(lambda: checks[0] >= cfg.rrt_checks))
-    found = bool(ss.haveExactSolutionPath())
-    path = np.zeros((0, 3))
-    if found:
-        sol = ss.getSolutionPath()
-        path = np.array([[sol.getState(k)[a] for a in range(3)] for k in range(sol.getStateCount())])
-    return MapPlan(path, found, time.perf_counter() - t0, checks[0])
+    if not ss.haveExactSolutionPath():
+        return MapPlan(np.zeros((0, 3)), False, time.perf_counter() - t0, checks[0])
+    sol = ss.getSolutionPath()
+    path = np.array([[sol.getState(k)[a] for a in range(3)] for k in range(sol.getStateCount())])
+    return MapPlan(path, True, time.perf_counter() - t0, checks[0])
 
 
 # ------------------------------------------------------------------------------------- CHOMP

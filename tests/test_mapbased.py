@@ -13,6 +13,7 @@ from planner.mapbased import (
     chomp_obstacle_cost,
     densify,
     lookahead_point,
+    nearest_cell_validity,
     path_length_m,
     plan_chomp,
     plan_rrt_star,
@@ -65,6 +66,15 @@ def test_lookahead_point_hand_case():
     np.testing.assert_allclose(lookahead_point(path, x, 0, 2.0)[0], [2.0, 0.5, 0])   # turns the corner
     np.testing.assert_allclose(lookahead_point(path, x, 0, 9.0)[0], [2.0, 2.0, 0])   # clamps to the goal
     assert lookahead_point(path, np.array([2.1, 1.0, 0]), 0, 0.5)[1] == 1            # on the second leg
+
+
+def test_nearest_cell_validity_against_the_sphere(sphere_esdf):
+    valid, calls = nearest_cell_validity(sphere_esdf, 0.2)
+    assert not valid([5.0, 5.0, 6.6])             # 0.1 m from the surface: closer than 0.2 m
+    assert valid([5.0, 5.0, 6.8])                 # 0.3 m from it
+    assert not valid([5.0, 5.0, 5.0])             # inside
+    assert not valid([-0.2, 5.0, 5.0]) and not valid([5.0, 10.2, 5.0])  # off the grid
+    assert calls == [5]
 
 
 @pytest.mark.parametrize("plan", [plan_rrt_star, plan_chomp])
