@@ -42,7 +42,8 @@ if TYPE_CHECKING:
 class MapPlanConfig:
     """Shared and per-method settings of the map-based planners."""
 
-    clearance_m: float = 0.2         # required ESDF distance along the path (point robot + margin)
+    clearance_m: float = 0.1         # required ESDF distance along the path: one voxel (point robot);
+                                     # the scans have doorways with less than 0.2 m
     check_step_m: float = 0.05       # collision checks along a segment (half the 0.1 m ESDF voxel)
     lookahead_m: float = 1.0         # follower: distance ahead on the path the direction points to
     seed: int = 0                    # RRT*: OMPL RNG seed of every plan

@@ -4,7 +4,8 @@
 # Episode i flies world seed i. RUNS episodes per density (default 30). Resumable.
 # KIND picks the world family: sphere_box (default, 50-200 obstacles) or planes (25-100, the
 # range of rmp_dl dense.yml); COUNTS, PLANNERS and JOBS override. Writes
-# results/density/<KIND>_<N>_fixed_<planner>.csv and <KIND>_success_vs_density.{png,md}.
+# results/density/<KIND>_<N>_fixed_<planner>.csv and <KIND>_success_vs_density.{png,md}. The map-based
+# planners ran with PLANNERS="rrt_star chomp" (both KINDs).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 RUNS="${RUNS:-30}"
@@ -16,7 +17,7 @@ case "$KIND" in
 esac
 PLANNERS="${PLANNERS:-baseline expert ffn rnn}"
 for p in $PLANNERS; do
-  case "$p" in baseline|expert) ;; *) [ -f "planner/weights/$p.pt" ] || continue ;; esac
+  case "$p" in baseline|expert|rrt_star|chomp) ;; *) [ -f "planner/weights/$p.pt" ] || continue ;; esac
   for n in ${COUNTS:-$default_counts}; do
     python -m sim.evaluate --world "$KIND:$n" --planner "$p" --protocol fixed --runs "$RUNS" \
       --jobs "${JOBS:-2}" --out "results/density/${KIND}_${n}_fixed_${p}.csv"

@@ -1,27 +1,30 @@
 #!/usr/bin/env bash
-# Regenerates results/mapbased/*.csv and table.md: the map-based planners of the paper's comparison
-# (rrt_star: OMPL RRT*; chomp: CHOMP; both plan once on the full ESDF, planner/mapbased.py) on the
-# same 100 episodes per world (random protocol, point mass, episode i flies world seed i) as
-# results/closed_loop/, and the comparison table beside the reactive planners' CSVs from there.
+# Regenerates results/mapbased/*.csv, table.md and paired_vs_rrt_star.md: the map-based planners of
+# the paper's comparison (rrt_star: OMPL RRT*; chomp: CHOMP; both plan once on the full ESDF,
+# planner/mapbased.py) on the same 100 episodes per world (random protocol, point mass) as
+# results/closed_loop/ (sphere_box:120, planes:50) and results/scans/ (sun3d, bundlefusion_apt0;
+# set SCAN_DATA_DIR, see the README), and the comparison table beside those planners' CSVs.
 # Resumable: re-running skips done rows. WORLDS, PLANNERS and JOBS override the defaults.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-for w in ${WORLDS:-sphere_box:120 planes:50}; do
-  tag="${w/sphere_box:/sb}"; tag="${tag/planes:/planes}"
+tag_of() { local t="${1/sphere_box:/sb}"; echo "${t/planes:/planes}"; }
+for w in ${WORLDS:-sphere_box:120 planes:50 sun3d bundlefusion_apt0}; do
   for p in ${PLANNERS:-rrt_star chomp}; do
     python -m sim.evaluate --world "$w" --planner "$p" --dynamics pointmass --protocol random \
-      --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/mapbased/${tag}_random_${p}_pointmass.csv"
+      --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/mapbased/$(tag_of "$w")_random_${p}_pointmass.csv"
   done
 done
 csvs=()
-for tag in sb120 planes50; do
+for w in sphere_box:120 planes:50 sun3d bundlefusion_apt0; do
+  t="$(tag_of "$w")"
   for p in baseline expert ffn ffn_int8 rnn rnn_int8; do
-    f="results/closed_loop/${tag}_random_${p}_pointmass.csv"; [ -f "$f" ] && csvs+=("$f")
+    for f in "results/closed_loop/${t}_random_${p}_pointmass.csv" "results/scans/eval_${w}_${p}_pointmass.csv"; do
+      [ -f "$f" ] && csvs+=("$f")
+    done
   done
   for p in rrt_star chomp; do
-    f="results/mapbased/${tag}_random_${p}_pointmass.csv"; [ -f "$f" ] && csvs+=("$f")
+    f="results/mapbased/${t}_random_${p}_pointmass.csv"; [ -f "$f" ] && csvs+=("$f")
   done
 done
 python -m sim.report compare "${csvs[@]}" --out results/mapbased/table.md
-python -m sim.report paired results/closed_loop/*_random_{baseline,ffn,rnn}_pointmass.csv \
-  results/mapbased/*_random_*_pointmass.csv --ref rrt_star --out results/mapbased/paired_vs_rrt_star.md
+python -m sim.report paired "${csvs[@]}" --ref rrt_star --out results/mapbased/paired_vs_rrt_star.md
