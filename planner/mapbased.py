@@ -6,14 +6,14 @@ step the direction to a point ``lookahead_m`` ahead on the path, so the same ray
 policy stays the safety layer and the vehicles, loop and evaluation are shared with every other
 planner. A plan that fails leaves a zero direction (pure damping: the vehicle stops and times out).
 Their "query time" is the planning time (the first step's; ``query_ms_max`` of ``sim.evaluate``)
-and their memory the map they need (``map_bytes``).
+and their memory the map they need (``PathDirection.memory_bytes``).
 
 - RRT*: OMPL's ``RRTstar`` in R³ over the ESDF's bounds (Karaman & Frazzoli 2011). A state is
   valid where the ESDF's nearest cell is at least the clearance; segments are checked every
   ``check_step_m``. The budget is a number of validity checks, not seconds, so that one seed gives
   one path on any machine (OMPL's RNG is re-seeded before every plan).
 - CHOMP (Zucker et al. 2013): covariant functional-gradient descent of a waypoint trajectory from
-  the straight line, obstacle cost c(d) on d = ESDF − clearance (their eq. 10, ε = ``chomp_eps_m``)
+  the straight line, their obstacle cost c(d) on d = ESDF − clearance (ε = ``chomp_eps_m``)
   weighted by arc length, smoothness ½‖Kξ + e‖² with K the finite differences; each update is
   ``A⁻¹ ∇`` (A = KᵀK) scaled to move no waypoint more than ``chomp_step_m``. It stops at the first
   collision-free iterate. Being local, it fails where the straight line is trapped.
@@ -159,7 +159,7 @@ def plan_rrt_star(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray,
 # ------------------------------------------------------------------------------------- CHOMP
 
 def chomp_obstacle_cost(d_m: np.ndarray, eps_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """CHOMP's cost c(d) and its derivative c'(d) at signed clearances d (N,) (Zucker et al. eq. 10):
+    """CHOMP's cost c(d) and its derivative c'(d) at signed clearances d (N,) (Zucker et al. 2013):
     −d + ε/2 for d < 0, (d − ε)²/(2ε) for 0 ≤ d ≤ ε, 0 beyond."""
     inside, band = d_m < 0, (d_m >= 0) & (d_m <= eps_m)
     c = np.where(inside, -d_m + 0.5 * eps_m, np.where(band, (d_m - eps_m) ** 2 / (2 * eps_m), 0.0))
