@@ -4,11 +4,13 @@
 # planner/mapbased.py) on the same 100 episodes per world (random protocol, point mass) as
 # results/closed_loop/ (sphere_box:120, planes:50) and results/scans/ (sun3d, bundlefusion_apt0;
 # set SCAN_DATA_DIR, see the README), and the comparison table beside those planners' CSVs.
-# Resumable: re-running skips done rows. WORLDS, PLANNERS and JOBS override the defaults.
+# Resumable: re-running skips done rows. WORLDS, PLANNERS and JOBS override the defaults. CHOMP on the
+# scans was not run (its failed plans time out at 1000 steps of the 14-20 ms scan sensor: about
+# 25 min per scan here); the scans ran WORLDS="sun3d bundlefusion_apt0" PLANNERS=rrt_star.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 tag_of() { local t="${1/sphere_box:/sb}"; echo "${t/planes:/planes}"; }
-for w in ${WORLDS:-sphere_box:120 planes:50 sun3d bundlefusion_apt0}; do
+for w in ${WORLDS:-sphere_box:120 planes:50}; do
   for p in ${PLANNERS:-rrt_star chomp}; do
     python -m sim.evaluate --world "$w" --planner "$p" --dynamics pointmass --protocol random \
       --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/mapbased/$(tag_of "$w")_random_${p}_pointmass.csv"
