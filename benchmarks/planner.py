@@ -7,6 +7,11 @@ is timed, so the ``*_int8`` planners (``planner.qnet``, same weights) appear bes
 ones; the float32 planners are also timed through PyTorch (``/torch``). Targets (issue #4, this
 CPU): FFN ≤ 0.5 ms, RNN ≤ 0.7 ms; the paper measured 2.8 ms and 5.7 ms. Prints figures only.
 
+Map-based planners (``rrt_star``, ``chomp``) plan once per episode, so a step time says nothing of
+them: ``--plans N`` times their plan from start to goal of the first N random-protocol episodes of
+``--plan-world`` (default ``sphere_box:120``: the episodes of ``results/mapbased/``) instead (wall and
+thread CPU time, one thread).
+
 ``--phases`` also splits each planner's step into its obstacle policy, direction source (network
 and decoding for the learned planners), goal policy and RMP resolve, each timed inside the same
 sequence of steps (so each phase pays for the caches the others leave behind).
@@ -26,10 +31,12 @@ import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from planner.base import Observation  # noqa: E402
+from planner.mapbased import MAP_PLANNERS  # noqa: E402
 from planner.networks import ARCHS  # noqa: E402
 from planner.policies import goal_policy, obstacle_policy_of  # noqa: E402
 from planner.registry import available_planners, is_available, make_planner  # noqa: E402
 from scenes.scene import load_scene  # noqa: E402
+from sim.episodes import make_episode  # noqa: E402
 from sim.sensor import RaySensor, SensorConfig  # noqa: E402
 
 
@@ -80,20 +87,40 @@ def phase_times(name: str, scene, obs: list[Observation], goal: np.ndarray) -> d
     return dict(zip(("obstacle", "direction", "goal", "resolve"), 1e3 * acc / (len(obs) - 10), strict=True))
 
 
+def plan_times(world: str, n: int) -> None:
+    """Print each map-based planner's plan time over the first ``n`` random-protocol episodes."""
+    episodes = [make_episode(world, "random", 0, i) for i in range(n)]
+    for name, plan in MAP_PLANNERS.items():
+        wall, cpu, found = [], [], 0
+        for ep in episodes:
+            t0, c0 = time.perf_counter(), time.thread_time()
+            found += plan(ep.scene.esdf, ep.start_m, ep.goal_m).found
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
+        w, c = 1e3 * np.array(wall), 1e3 * np.array(cpu)
+        print(f"{name:10s} plan ms: mean {w.mean():7.1f} p50 {np.median(w):7.1f} max {w.max():7.1f} | "
+              f"CPU mean {c.mean():7.1f} | found {found}/{n} ({world}, 1 thread)")
+
+
+def stepping_planners() -> list[str]:
+    """The available planners whose cost is per step (all but the map-based ones)."""
+    return [p for p in available_planners() if is_available(p) and p not in MAP_PLANNERS]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", default="sb120")
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--phases", action="store_true", help="also time the phases of each step")
+    ap.add_argument("--plans", type=int, default=0, help="time the map-based plans of N episodes")
+    ap.add_argument("--plan-world", default="sphere_box:120", help="world family of --plans")
     a = ap.parse_args()
     torch.set_num_threads(1)
     obs, goal = observations(a.world, a.steps)
     scene = load_scene(a.world)
     print(f"{'planner':10s} {'mean ms':>8s} {'p50 ms':>8s} {'p95 ms':>8s} {'CPU ms':>8s}   ({a.steps} steps, "
           f"1 thread, {a.world})")
-    for name in available_planners():
-        if not is_available(name):
-            continue
+    for name in stepping_planners():
         engines = ("numpy", "torch") if name in ARCHS else (None,)
         for engine in engines:   # learned planners: the default NumPy query path, then PyTorch
             s = time_planner(name, scene, obs, goal, **({"engine": engine} if engine else {}))
@@ -101,9 +128,11 @@ def main() -> None:
             print(f"{label:10s} {s['mean']:8.3f} {s['p50']:8.3f} {s['p95']:8.3f} {s['cpu_mean']:8.3f}")
     if a.phases:
         print("phases, mean ms: " + "  ".join(("planner", "obstacle", "direction", "goal", "resolve")))
-        for name in filter(is_available, available_planners()):
+        for name in stepping_planners():
             phases = phase_times(name, scene, obs, goal)
             print(f"{name:10s} " + " ".join(f"{v:9.3f}" for v in phases.values()))
+    if a.plans:
+        plan_times(a.plan_world, a.plans)
 
 
 if __name__ == "__main__":
