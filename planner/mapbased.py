@@ -197,13 +197,15 @@ def plan_chomp(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray,
     """CHOMP from the straight line ``start_m`` -> ``goal_m`` (3,); no randomness."""
     t0 = time.perf_counter()
     clearance = _clearance_for(esdf, start_m, goal_m, cfg)
+    if not clearance > 0:
+        return MapPlan(np.zeros((0, 3)), False, time.perf_counter() - t0, 0)
     n = max(2, math.ceil(np.linalg.norm(goal_m - start_m) / cfg.chomp_spacing_m)) - 1  # interior points
     xi = start_m + np.outer(np.arange(1, n + 1) / (n + 1), goal_m - start_m)
     K = np.eye(n + 1, n, k=-1) * -1.0 + np.eye(n + 1, n)  # rows: x_1 − x_0, ..., x_{n+1} − x_n
     e = np.zeros((n + 1, 3))
     e[0], e[-1] = -start_m, goal_m
     A_inv = np.linalg.inv(K.T @ K)
-    for it in range(cfg.chomp_iterations if clearance > 0 else 0):
+    for it in range(cfg.chomp_iterations):
         path = np.concatenate([start_m[None], xi, goal_m[None]])
         if path_is_free(esdf, path, clearance, cfg.check_step_m):
             return MapPlan(path, True, time.perf_counter() - t0, it)
