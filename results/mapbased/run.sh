@@ -5,8 +5,8 @@
 # results/closed_loop/ (sphere_box:120, planes:50) and results/scans/ (sun3d, bundlefusion_apt0;
 # set SCAN_DATA_DIR, see the README), and the comparison table beside those planners' CSVs.
 # Resumable: re-running skips done rows. WORLDS, PLANNERS and JOBS override the defaults. CHOMP on the
-# scans was not run (its failed plans time out at 1000 steps of the 14-20 ms scan sensor: about
-# 25 min per scan here); the scans ran WORLDS="sun3d bundlefusion_apt0" PLANNERS=rrt_star.
+# scans was not run (its failed plans time out at 1000 steps of the 14-20 ms scan sensor: an aborted
+# sun3d run flew 24 episodes in 7 min); the scans ran WORLDS="sun3d bundlefusion_apt0" PLANNERS=rrt_star.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 tag_of() { local t="${1/sphere_box:/sb}"; echo "${t/planes:/planes}"; }
