@@ -41,7 +41,7 @@ from scenes.sampling import SamplingError  # noqa: E402
 from scenes.scene import Scene, _cache_key, cache_root, load_scene, source_fingerprint  # noqa: E402
 from sim.episodes import make_episode  # noqa: E402
 from sim.loop import EpisodeConfig, run_episode  # noqa: E402
-from sim.sensor import RaySensor, SensorConfig  # noqa: E402
+from sim.sensing.rays import RaySensor, SensorConfig  # noqa: E402
 from sim.vehicles import make_vehicle  # noqa: E402
 
 SCAN_ALIASES = ("bf",)

@@ -24,8 +24,8 @@ import numpy as np
 
 from benchmarks.sensor import free_positions, world_of
 from scenes.mjcf import RAY_GROUPS, compile_world
-from sim.halton import halton_directions
-from sim.sensor import RaySensor, SensorConfig
+from sim.sensing.halton import halton_directions
+from sim.sensing.rays import RaySensor, SensorConfig
 
 
 def per_read_ms(fn, origins: np.ndarray) -> float:

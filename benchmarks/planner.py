@@ -37,7 +37,7 @@ from planner.policies import goal_policy, obstacle_policy_of  # noqa: E402
 from planner.registry import available_planners, is_available, make_planner  # noqa: E402
 from scenes.scene import load_scene  # noqa: E402
 from sim.episodes import make_episode  # noqa: E402
-from sim.sensor import RaySensor, SensorConfig  # noqa: E402
+from sim.sensing.rays import RaySensor, SensorConfig  # noqa: E402
 
 
 def observations(world: str, n: int, seed: int = 0) -> tuple[list[Observation], np.ndarray]:

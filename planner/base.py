@@ -5,7 +5,7 @@ Frames and units: world frame, metres, seconds (z up), as everywhere in this pro
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
@@ -30,7 +30,7 @@ class Observation:
 
     ``position_m`` (3,), ``velocity_mps`` (3,) of the vehicle; ``ray_dirs`` (N, 3) unit ray
     directions in the world frame; ``ray_distance_m`` (N,) hit distance along each ray, a miss
-    reads ``max_range_m`` (``sim.sensor``) or ``inf``, both ignored; NaN or negative readings are
+    reads ``max_range_m`` (``sim.sensing.rays``) or ``inf``, both ignored; NaN or negative readings are
     rejected by the planners (ValueError); ``time_s`` sim time (s).
     Shapes, finiteness of the state and unit ray directions are checked here.
     """
@@ -72,15 +72,62 @@ class PolicyTerm:
 
 
 @dataclass(frozen=True, eq=False)
+class ScalarOutput:
+    """A named scalar a planner reports each step (e.g. the LSTM's influence); logged as a series
+    on topic ``/planner/<name>`` and collected into ``EpisodeResult.series[name]``."""
+
+    name: str
+    value: float
+
+
+@dataclass(frozen=True, eq=False)
+class DistributionOutput:
+    """A probability over unit directions, world frame: ``dirs`` (n, 3), ``probs`` (n,) summing to 1
+    (a network's output over its Halton directions); logged as a point cloud ``/planner/<name>``."""
+
+    name: str
+    dirs: np.ndarray
+    probs: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class VectorOutput:
+    """A named world-frame vector (3,) drawn as an arrow from the planner's position (e.g. the
+    geodesic direction, or the direction of the chosen output mode); topic ``/planner/<name>``."""
+
+    name: str
+    vector: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PathOutput:
+    """A planned path ``points_m`` (K, 3) world frame (a map-based planner's plan); logged once as a
+    line strip on ``/planner/<name>``."""
+
+    name: str
+    points_m: np.ndarray
+
+
+PlanOutput = ScalarOutput | DistributionOutput | VectorOutput | PathOutput
+
+
+@dataclass(frozen=True, eq=False)
 class PlanStep:
     """A planner's output: commanded ``accel_mps2`` (3,) world frame, the ``terms`` it combined,
-    ``query_s`` wall time of the step (``time.perf_counter``), and ``extras`` for logging (e.g. the
-    learned direction distribution)."""
+    ``query_s`` wall time of the step (``time.perf_counter``), and typed ``outputs`` for the log.
+
+    The loop and the logger handle every ``PlanOutput`` kind generically, so a planner with new
+    outputs needs no edit in ``sim``: it reports them as one of these kinds.
+    """
 
     accel_mps2: np.ndarray
     terms: tuple[PolicyTerm, ...]
     query_s: float
-    extras: dict[str, np.ndarray] = field(default_factory=dict)
+    outputs: tuple[PlanOutput, ...] = ()
+
+    def output(self, name: str) -> PlanOutput | None:
+        """The output called ``name``, or None."""
+        return next((o for o in self.outputs if o.name == name), None)
 
 
 @runtime_checkable

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from planner.base import PathOutput, PlanOutput, ScalarOutput
 from planner.policies import DEFAULT_GOAL, DEFAULT_OBSTACLE, GoalConfig, ObstacleConfig
 from planner.reactive import RmpPlanner
 from planner.registry import register
@@ -257,22 +258,22 @@ class PathDirection:
             raise ValueError("map-based planners plan on the scene's map: reset() needs a scene")
         self.esdf, self.plan, self._progress = scene.esdf, None, 0
 
-    def direction(self, obs, goal_m: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def direction(self, obs, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[PlanOutput, ...]]:
         if self.esdf is None:
             raise RuntimeError("PathDirection: call reset() before direction()")
-        extras = {}
+        outputs: tuple[PlanOutput, ...] = ()
         if self.plan is None:
             start, goal = np.asarray(obs.position_m, float), np.asarray(goal_m, float)
             self.plan = self.plan_fn(self.esdf, start, goal, self.cfg)
-            extras = {"plan_found": np.array([float(self.plan.found)]),
-                      "plan_s": np.array([self.plan.plan_s]), "plan_path_m": self.plan.path_m}
+            outputs = (ScalarOutput("plan_found", float(self.plan.found)),
+                       ScalarOutput("plan_s", float(self.plan.plan_s)), PathOutput("path", self.plan.path_m))
         if not self.plan.found:
-            return np.zeros(3), extras
+            return np.zeros(3), outputs
         target, self._progress = lookahead_point(self.plan.path_m, obs.position_m, self._progress,
                                                  self.cfg.lookahead_m)
         rel = target - obs.position_m
         n = float(np.linalg.norm(rel))
-        return (rel / n if n > 1e-9 else np.zeros(3)), extras
+        return (rel / n if n > 1e-9 else np.zeros(3)), outputs
 
 
     def memory_bytes(self) -> int:

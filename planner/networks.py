@@ -27,6 +27,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from planner.base import DistributionOutput, PlanOutput, ScalarOutput
 from planner.npnet import NpState, NumpyNet
 
 ARCHS = ("ffn", "sffn", "rnn")
@@ -289,15 +290,15 @@ class LearnedDirection:
         infl = None if out.lstm_influence is None else float(out.lstm_influence[0])
         return DirectionStep(direction[0].cpu().numpy().astype(np.float64), probs[0].cpu().numpy(), infl)
 
-    def direction(self, obs, goal_m: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """(unit direction (3,), extras ``network_probs`` (n,) [+ ``lstm_influence`` (1,)])."""
+    def direction(self, obs, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[PlanOutput, ...]]:
+        """(unit direction (3,), outputs ``output``, the distribution over the ray directions, [+ ``lstm_influence``])."""
         if not self._dirs_checked:
             self._check_dirs(np.asarray(obs.ray_dirs))
         s = self.step(obs.ray_distance_m, np.asarray(goal_m, float) - obs.position_m)
-        extras = {"network_probs": s.probs}
+        outputs: tuple[PlanOutput, ...] = (DistributionOutput("output", obs.ray_dirs, s.probs),)
         if s.lstm_influence is not None:
-            extras["lstm_influence"] = np.array([s.lstm_influence])
-        return s.direction, extras
+            outputs += (ScalarOutput("lstm_influence", float(s.lstm_influence)),)
+        return s.direction, outputs
 
     def memory_bytes(self) -> int:
         """Bytes of the weights the engine reads per query."""

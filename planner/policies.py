@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numba import njit
 
-from planner.base import Observation
+from planner.base import Observation, PlanOutput, VectorOutput
 from planner.rmp import soft_norm_h
 
 if TYPE_CHECKING:
@@ -238,8 +238,8 @@ class DirectionSource(Protocol):
     """Supplies the goal direction ŷ of a guided goal policy (expert: geodesic; learned: network).
 
     ``needs_geodesic``: the planner passes a ``GeodesicField`` to ``reset`` (computing it if
-    needed) only when True. ``direction`` returns ŷ (3,) (unit, or zero when undefined) and extras
-    for logging (``PlanStep.extras``). It is called every step, also near the goal, so stateful
+    needed) only when True. ``direction`` returns ŷ (3,) (unit, or zero when undefined) and typed
+    outputs for the log (``PlanStep.outputs``, ``planner.base.PlanOutput``). It is called every step, also near the goal, so stateful
     sources (RNN) keep their state in sync.
     """
 
@@ -248,7 +248,7 @@ class DirectionSource(Protocol):
     def reset(self, scene: Scene | None, goal_m: np.ndarray, geodesic: GeodesicField | None) -> None:
         ...
 
-    def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[PlanOutput, ...]]:
         ...
 
     def memory_bytes(self) -> int:
@@ -264,17 +264,17 @@ class StraightLineDirection:
     def reset(self, scene, goal_m, geodesic) -> None:
         pass
 
-    def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[PlanOutput, ...]]:
         rel = goal_m - obs.position_m
         n = float(np.sqrt(rel @ rel))
-        return (rel / n if n > 1e-12 else np.zeros(3)), {}
+        return (rel / n if n > 1e-12 else np.zeros(3)), ()
 
     def memory_bytes(self) -> int:
         return 0
 
 
 class GeodesicDirection:
-    """ŷ = geodesic field direction at x (privileged: expert only); extras ``geodesic_direction``."""
+    """ŷ = geodesic field direction at x (privileged: expert only); output ``geodesic_direction``."""
 
     needs_geodesic = True
 
@@ -286,11 +286,11 @@ class GeodesicDirection:
             raise ValueError("GeodesicDirection.reset needs a geodesic field")
         self._field = geodesic
 
-    def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[PlanOutput, ...]]:
         if self._field is None:
             raise RuntimeError("GeodesicDirection: call reset() before direction()")
         y = self._field.direction_at(obs.position_m[None])[0]
-        return y, {"geodesic_direction": y}
+        return y, (VectorOutput("geodesic_direction", y),)
 
     def memory_bytes(self) -> int:
         f = self._field

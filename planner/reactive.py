@@ -96,12 +96,12 @@ class RmpPlanner:
         if self._goal_m is None:
             raise RuntimeError(f"{self.name}: call reset() before step()")
         ob = obstacle_policy_of(obs, self.obstacle_cfg)
-        y, extras = self.direction_source.direction(obs, self._goal_m)
+        y, outputs = self.direction_source.direction(obs, self._goal_m)
         f_goal, A_goal = goal_policy(obs.position_m, obs.velocity_mps, self._goal_m, self.goal_cfg, y)
         accel_obs, accel = self._resolve(ob.Af, ob.A, f_goal, A_goal)
         terms = (PolicyTerm("obstacle", accel_obs, ob.A, accel_obs),
                  PolicyTerm("goal", f_goal, A_goal, f_goal))  # A_goal = I: resolves to f_goal
-        return PlanStep(accel, terms, time.perf_counter() - t0, extras)
+        return PlanStep(accel, terms, time.perf_counter() - t0, outputs)
 
     def _resolve(self, Af_obs: np.ndarray, A_obs: np.ndarray, f_goal: np.ndarray,
                  A_goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

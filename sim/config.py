@@ -10,7 +10,7 @@ import argparse
 from dataclasses import asdict, dataclass, field
 
 from sim.loop import EpisodeConfig
-from sim.sensor import SensorConfig
+from sim.sensing.rays import SensorConfig
 
 DYNAMICS = ("pointmass", "quadrotor")
 

@@ -26,7 +26,7 @@ from sim.config import RunConfig, add_run_arguments, config_from_args
 from sim.episodes import make_episode
 from sim.loop import EpisodeConfig, Outcome
 from sim.run import fly, resolve_planner, result_record
-from sim.sensor import SensorConfig
+from sim.sensing.rays import SensorConfig
 
 COLUMNS = ("world", "planner", "weights", "dynamics", "protocol", "seed", "noise_std", "n_rays", "max_steps",
            "episode",

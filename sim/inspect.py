@@ -1,6 +1,6 @@
 """Inspect an episode log: ``python -m sim.inspect LOG.mcap [--plot OUT.png] [--json]``.
 
-Prints the ``sim.logread.LogSummary`` (``--json``: one JSON object on stdout). ``--plot`` draws a
+Prints the ``sim.logs.reader.LogSummary`` (``--json``: one JSON object on stdout). ``--plot`` draws a
 top-down view of the trajectory over the world (obstacle outlines, the scan mesh as a light shadow,
 start/goal) coloured by ``/planner/lstm_influence`` when logged, with speed and clearance over time.
 
@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from scenes.geometry import quat_to_mat
-from sim.logread import EpisodeLog, LogReadError, LogSummary, read_episode, summarize
+from sim.logs.reader import EpisodeLog, LogReadError, LogSummary, read_episode, summarize
 
 _CORNERS = np.array([[i, j, k] for i in (-0.5, 0.5) for j in (-0.5, 0.5) for k in (-0.5, 0.5)])
 

@@ -12,14 +12,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.base import Observation, Planner
+from planner.base import Observation, Planner, ScalarOutput
 from scenes.fields import GeodesicField
 from scenes.scene import Scene
-from sim.sensor import RaySensor
+from sim.sensing.rays import RaySensor
 from sim.vehicles.base import Vehicle, VehicleState
 
 if TYPE_CHECKING:
-    from sim.log import EpisodeLogger
+    from sim.logs.writer import EpisodeLogger
 
 
 class Outcome(enum.StrEnum):
@@ -38,7 +38,8 @@ class EpisodeConfig:
 
 @dataclass(frozen=True, eq=False)
 class EpisodeResult:
-    """One episode: ``positions_m`` (T+1, 3) world frame, ``query_s`` (T,) planner wall times."""
+    """One episode: ``positions_m`` (T+1, 3) world frame, ``query_s`` (T,) planner wall times, and
+    ``series``: each scalar the planner reported (``ScalarOutput``), in step order."""
 
     outcome: Outcome
     steps: int
@@ -47,7 +48,7 @@ class EpisodeResult:
     min_clearance_m: float
     positions_m: np.ndarray
     query_s: np.ndarray
-    extras: dict = field(default_factory=dict)
+    series: dict[str, np.ndarray] = field(default_factory=dict)  # ScalarOutput name -> (k,) per step
 
     @property
     def query_ms_mean(self) -> float:
@@ -63,23 +64,10 @@ class EpisodeResult:
         return float(1e3 * self.query_s.max()) if len(self.query_s) else float("nan")
 
 
-def _planner_state(vehicle: Vehicle, state: VehicleState) -> tuple[np.ndarray, np.ndarray]:
-    """Position and velocity (3,) the planner integrates from: a tracking vehicle's ``reference``
-    (the quadrotor tracks the trajectory the commands define; feeding it the lagging body state
-    instead makes the goal damping act on the wrong velocity and the reference diverges), else the
-    vehicle state (the point mass is its own reference)."""
-    ref = getattr(vehicle, "reference", None)
-    return (state.position_m, state.velocity_mps) if ref is None else ref
-
-
-def _scalar(x) -> float:
-    return float(np.asarray(x).reshape(-1)[0])
-
-
 def _observe(sensor: RaySensor, vehicle: Vehicle, state: VehicleState, rng) -> tuple[Observation, np.ndarray]:
     """The planner's observation (rays cast from the body) and the rays' origin (3,)."""
     reading = sensor.read(state.position_m, rng=rng)
-    position, velocity = _planner_state(vehicle, state)
+    position, velocity = vehicle.planner_state(state)
     obs = Observation(position_m=position, velocity_mps=velocity,
                       ray_dirs=reading.dirs, ray_distance_m=reading.distance_m,
                       max_range_m=sensor.cfg.max_range_m, time_s=state.time_s)
@@ -94,12 +82,10 @@ def _log_step(logger: EpisodeLogger, k: int, cfg: EpisodeConfig, obs: Observatio
         logger.log_rays(t, ray_origin_m, obs.ray_dirs, obs.ray_distance_m, obs.max_range_m)
     terms = [(term.name, term.accel_mps2) for term in plan.terms] + [("resolved", plan.accel_mps2)]
     logger.log_rmp(t, obs.position_m, terms)
-    if "network_probs" in plan.extras:  # a learned planner: its output directions are the ray directions
-        logger.log_direction_distribution(t, obs.position_m, obs.ray_dirs, plan.extras["network_probs"])
-    if "lstm_influence" in plan.extras:
-        logger.log_scalar("/planner/lstm_influence", t, _scalar(plan.extras["lstm_influence"]))
-    if "plan_path_m" in plan.extras:  # a map-based planner's plan, at its planning step
-        logger.log_planned_path(t, plan.extras["plan_path_m"])
+    from sim.logs.outputs import log_output  # the writer's stack loads only when logging
+
+    for output in plan.outputs:  # typed planner outputs (planner.base.PlanOutput), one topic each
+        log_output(logger, t, obs.position_m, output)
     if k % cfg.log_trajectory_every == 0:
         logger.log_trajectory(t, np.asarray(path))
     logger.log_metrics(t, metrics)
@@ -113,7 +99,7 @@ def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySen
     state = vehicle.reset(np.asarray(start_m, float))
     planner.reset(scene, goal, geodesic=geodesic)
     path, query, clearances = [state.position_m.copy()], [], []
-    outcome, influence = Outcome.TIMEOUT, []
+    outcome, series = Outcome.TIMEOUT, {}
     for k in range(cfg.max_steps):
         obs, ray_origin = _observe(sensor, vehicle, state, rng)
         plan = planner.step(obs)
@@ -121,8 +107,9 @@ def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySen
         path.append(state.position_m.copy())
         query.append(plan.query_s)
         clearances.append(float(scene.esdf(state.position_m[None])[0]))
-        if "lstm_influence" in plan.extras:
-            influence.append(_scalar(plan.extras["lstm_influence"]))
+        for output in plan.outputs:
+            if isinstance(output, ScalarOutput):
+                series.setdefault(output.name, []).append(float(output.value))
         if state.collided:
             outcome = Outcome.COLLISION
         elif np.linalg.norm(state.position_m - goal) < cfg.goal_tolerance_m:
@@ -143,4 +130,4 @@ def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySen
                          path_length_m=float(np.linalg.norm(np.diff(positions, axis=0), axis=1).sum()),
                          min_clearance_m=float(min(clearances)) if clearances else float("nan"),
                          positions_m=positions, query_s=np.asarray(query),
-                         extras={"lstm_influence": np.asarray(influence)} if influence else {})
+                         series={name: np.asarray(v) for name, v in series.items()})

@@ -20,9 +20,9 @@ from scenes.sampling import SamplingError
 from scenes.scans.pipeline import ScanDataError
 from sim.config import RunConfig, add_run_arguments, config_from_args
 from sim.episodes import Episode, make_episode
-from sim.log import EpisodeLogger, run_metadata
+from sim.logs.writer import EpisodeLogger, run_metadata
 from sim.loop import EpisodeResult, run_episode
-from sim.sensor import RaySensor
+from sim.sensing.rays import RaySensor
 from sim.vehicles import make_vehicle
 
 RUNS_DIR = Path("runs")

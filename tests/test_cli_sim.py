@@ -19,7 +19,7 @@ import pytest
 
 from sim import evaluate
 from sim.config import RunConfig
-from sim.logread import read_log
+from sim.logs.reader import read_log
 from sim.loop import EpisodeConfig
 
 EMPTY = "sphere_box:0:0"

@@ -22,10 +22,10 @@ from scenes.scene import Scene, load_scene
 from scenes.world import Box, World
 from sim.config import RunConfig
 from sim.episodes import make_episode
-from sim.logread import _Decoder, read_episode
+from sim.logs.reader import _Decoder, read_episode
 from sim.loop import EpisodeConfig, EpisodeResult, Outcome, run_episode
 from sim.run import fly
-from sim.sensor import RaySensor, SensorConfig
+from sim.sensing.rays import RaySensor, SensorConfig
 from sim.vehicles import make_vehicle
 
 EMPTY = "sphere_box:0:0"                                  # the six boundary walls only
@@ -65,9 +65,8 @@ class TrackingRecorder:
         self.model, self.data = vehicle.model, vehicle.data
         self.references: list[np.ndarray] = []
 
-    @property
-    def reference(self):
-        return self.vehicle.reference
+    def planner_state(self, state):
+        return self.vehicle.planner_state(state)
 
     def reset(self, start_m):
         state = self.vehicle.reset(start_m)

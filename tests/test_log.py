@@ -1,4 +1,4 @@
-"""Episode logging (sim.log), reading (sim.logread) and the inspect CLI (sim.inspect)."""
+"""Episode logging (sim.logs.writer), reading (sim.logs.reader) and the inspect CLI (sim.inspect)."""
 
 from __future__ import annotations
 
@@ -15,8 +15,8 @@ import pytest
 from mcap.reader import make_reader
 
 from scenes.world import Box, Sphere, TriMesh, World
-from sim.log import EpisodeLogger, LoggerConfig, quat_wxyz_to_xyzw, run_metadata
-from sim.logread import LogReadError, _Decoder, read_episode, read_log
+from sim.logs.writer import EpisodeLogger, LoggerConfig, quat_wxyz_to_xyzw, run_metadata
+from sim.logs.reader import LogReadError, _Decoder, read_episode, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 N_STEPS = 50
@@ -213,7 +213,7 @@ def test_sigterm_leaves_finalised_file(tmp_path):
     script = textwrap.dedent(f"""
         import itertools, sys
         from pathlib import Path
-        from sim.log import EpisodeLogger
+        from sim.logs.writer import EpisodeLogger
         with EpisodeLogger(Path({str(path)!r}), {{"seed": "0"}}) as log:
             for k in itertools.count():
                 log.log_state(k * 0.01, [k * 0.01, 0.0, 1.0], [1.0, 0.0, 0.0, 0.0])

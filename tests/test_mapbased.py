@@ -24,9 +24,9 @@ from scenes.generators import boundary_walls
 from scenes.registry import WorldSpec
 from scenes.scene import Scene
 from scenes.world import Box, World
-from sim.log import EpisodeLogger
+from sim.logs.writer import EpisodeLogger
 from sim.loop import EpisodeConfig, Outcome, run_episode
-from sim.sensor import RaySensor, SensorConfig
+from sim.sensing.rays import RaySensor, SensorConfig
 from sim.vehicles import make_vehicle
 
 CENTRE, R = np.array([5.0, 5.0, 5.0]), 1.5

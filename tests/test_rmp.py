@@ -233,7 +233,7 @@ def test_expert_follows_geodesic(wall_geodesic):
     assert y[1] > 0.5  # around the wall's open end (+y), not straight through it (+x)
     expected = 10.0 * 2.0 * y / h_ref(2.0)
     np.testing.assert_allclose(step.accel_mps2, expected, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(step.extras["geodesic_direction"], y)
+    np.testing.assert_allclose(step.output("geodesic_direction").vector, y)
     base = make_planner("baseline")
     base.reset(FakeScene(None), goal)  # must not compute the field
     straight = base.step(obs(pos=start)).accel_mps2

@@ -164,7 +164,7 @@ def labelled_positions(p: PreparedWorld, cfg: DatasetConfig, rng: np.random.Gene
 
 def cast_rays(model, positions_m: np.ndarray, cfg: DatasetConfig) -> np.ndarray:
     """Ray distances (K, n) in metres from the CPU ``RaySensor`` at each position (K, 3)."""
-    from sim.sensor import RaySensor, SensorConfig
+    from sim.sensing.rays import RaySensor, SensorConfig
 
     sensor = RaySensor(model, SensorConfig(n_rays=cfg.n_rays, max_range_m=cfg.max_range_m))
     return np.stack([np.asarray(sensor.read(x).distance_m, np.float64) for x in positions_m])

@@ -16,7 +16,7 @@ from planner.reactive import RmpPlanner
 from scenes.sampling import SamplingConfig, SamplingError, episode_rng, sample_random_episode
 from scenes.scene import load_scene
 from sim.loop import EpisodeConfig, run_episode
-from sim.sensor import RaySensor, SensorConfig
+from sim.sensing.rays import RaySensor, SensorConfig
 from sim.vehicles import make_vehicle
 
 

@@ -31,8 +31,8 @@ from tqdm import tqdm
 
 from planner.checkpoint import read_checkpoint, save_checkpoint
 from planner.networks import HaltonDirectionNet, encode_goal, network_config
-from sim.halton import halton_directions
-from sim.log import git_state
+from sim.sensing.halton import halton_directions
+from sim.logs.writer import git_state
 from training.dataset import load_manifest, load_split
 from training.labels import angle_deg, bce_loss, label_indices
 
@@ -89,7 +89,7 @@ def resolve_device(name: str) -> torch.device:
 
 @functools.lru_cache(maxsize=1)
 def git_revision() -> str:
-    """``<HEAD>`` or ``<HEAD>-dirty`` (``sim.log.git_state``), 'unknown' outside a checkout."""
+    """``<HEAD>`` or ``<HEAD>-dirty`` (``sim.logs.writer.git_state``), 'unknown' outside a checkout."""
     rev, dirty = git_state()
     return rev + ("-dirty" if dirty == "true" else "")
 

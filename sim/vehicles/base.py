@@ -60,6 +60,11 @@ class Vehicle(Protocol):
         """Apply the commanded world-frame acceleration (3,) m/s^2 for one planner period."""
         ...
 
+    def planner_state(self, state: VehicleState) -> tuple[np.ndarray, np.ndarray]:
+        """The position (3,) m and velocity (3,) m/s, world frame, the planner plans from after
+        ``state``: the point mass's own state; the quadrotor's tracked reference."""
+        ...
+
 
 def as_command(accel_mps2) -> np.ndarray:
     """The commanded acceleration as a finite (3,) float array; raises ``ValueError`` otherwise."""

@@ -58,6 +58,10 @@ class PointMass:
         self._v, self._a, self._t = np.zeros(3), np.zeros(3), 0.0
         return self._state(esdf_hits(self.esdf, self._x, self.cfg.robot_radius_m))
 
+    def planner_state(self, state: VehicleState) -> tuple[np.ndarray, np.ndarray]:
+        """The point mass is its own reference: the planner plans from its state."""
+        return state.position_m, state.velocity_mps
+
     def step(self, accel_mps2: np.ndarray) -> VehicleState:
         """One trapezoidal period under the commanded acceleration (3,) m/s^2, world frame."""
         a1 = as_command(accel_mps2)

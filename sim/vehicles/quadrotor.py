@@ -118,6 +118,12 @@ class Quadrotor:
         """The tracked reference (position (3,) m, velocity (3,) m/s) at the current time."""
         return self._x_ref.copy(), self._v_ref.copy()
 
+    def planner_state(self, state: VehicleState) -> tuple[np.ndarray, np.ndarray]:
+        """The tracked ``reference``: the body tracks the trajectory the commands define; feeding the
+        planner the lagging body state instead makes the goal damping act on the wrong velocity and
+        the reference diverges."""
+        return self.reference
+
     def reset(self, start_m: np.ndarray) -> VehicleState:
         """At rest and level at ``start_m`` (3,) m, yaw 0, rotors at hover thrust."""
         mujoco.mj_resetData(self.model, self.data)

@@ -1,4 +1,4 @@
-"""Reading episode logs written by ``sim.log.EpisodeLogger``, robust to truncated or corrupt files.
+"""Reading episode logs written by ``sim.logs.writer.EpisodeLogger``, robust to truncated or corrupt files.
 
 A finalised file is read through its summary (``mcap.reader``). A file without a valid footer or
 summary (the process was killed hard, the disk filled) is streamed record by record until the first

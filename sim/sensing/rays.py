@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 
 from scenes.mjcf import RAY_GROUPS
-from sim.halton import DEFAULT_N_RAYS, halton_directions
+from sim.sensing.halton import DEFAULT_N_RAYS, halton_directions
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ a JSON schema), ``/planner/output`` (PointCloud x, y, z, probability) and scalar
 
 Quaternions are ``[w, x, y, z]`` in this project and ``x, y, z, w`` in Foxglove: the one conversion is
 ``quat_wxyz_to_xyzw``. Run metadata (config, versions, git revision, seed, world) goes into MCAP
-metadata records at open (see ``run_metadata``). Read logs back with ``sim.logread.read_log``.
+metadata records at open (see ``run_metadata``). Read logs back with ``sim.logs.reader.read_log``.
 """
 
 from __future__ import annotations
@@ -349,20 +349,21 @@ class EpisodeLogger:
 
     # -- channels --------------------------------------------------------------------------------
 
-    def _channel(self, topic: str, json_schema: dict | None = None):
+    def _channel(self, topic: str, json_schema: dict | None = None, channel_type=None):
         ch = self._channels.get(topic)
         if ch is None:
             if json_schema is not None:
                 ch = foxglove.Channel(topic, schema=json_schema, context=self._ctx)
             else:
-                ch = _CHANNEL_TYPES[topic](topic, context=self._ctx)
+                ch = (channel_type or _CHANNEL_TYPES[topic])(topic, context=self._ctx)
             self._channels[topic] = ch
         return ch
 
-    def _log(self, topic: str, msg, t_ns: int) -> None:
+    def _log(self, topic: str, msg, t_ns: int, channel_type=None) -> None:
+        """Log ``msg`` on ``topic``; a topic outside ``_CHANNEL_TYPES`` names its ``channel_type``."""
         if self._closed:
             raise RuntimeError(f"log {self.path} is closed; cannot log on {topic}")
-        self._channel(topic).log(msg, log_time=t_ns)
+        self._channel(topic, channel_type=channel_type).log(msg, log_time=t_ns)
 
     def _log_json(self, topic: str, schema: dict, payload: dict, t_ns: int) -> None:
         if self._closed:
@@ -414,10 +415,9 @@ class EpisodeLogger:
             pts = pts[idx]
         self._line_strip("/trajectory", "path", t_s, pts, self.cfg.trajectory_rgba)
 
-    def log_planned_path(self, t_s: float, points_m) -> None:
-        """``/planner/path``: a map-based planner's plan ``points_m`` (K, 3) m, as one line strip."""
-        self._line_strip("/planner/path", "plan", t_s, np.asarray(points_m, float).reshape(-1, 3),
-                         self.cfg.plan_rgba)
+    def log_planned_path(self, t_s: float, points_m, topic: str = "/planner/path") -> None:
+        """``topic`` (default ``/planner/path``): a planner's plan ``points_m`` (K, 3) m, one line strip."""
+        self._line_strip(topic, "plan", t_s, np.asarray(points_m, float).reshape(-1, 3), self.cfg.plan_rgba)
 
     def _line_strip(self, topic: str, entity_id: str, t_s: float, pts: np.ndarray, rgba: RGBA) -> None:
         t = sim_time_ns(t_s)
@@ -425,7 +425,15 @@ class EpisodeLogger:
                                 thickness=self.cfg.trajectory_thickness_px, scale_invariant=True,
                                 points=_points(pts), color=_color(rgba))
         entity = fm.SceneEntity(timestamp=_stamp(t), frame_id=WORLD_FRAME, id=entity_id, lines=[line])
-        self._log(topic, fm.SceneUpdate(entities=[entity]), t)
+        self._log(topic, fm.SceneUpdate(entities=[entity]), t, fch.SceneUpdateChannel)
+
+    def log_vector(self, t_s: float, origin_m, topic: str, vector) -> None:
+        """``topic``: one arrow from ``origin_m`` (3,) along ``vector`` (3,) world frame, of length
+        ``cfg.direction_scale_m`` per unit (a unit direction is drawn as long as the output sphere)."""
+        t = sim_time_ns(t_s)
+        v = np.asarray(vector, np.float64).reshape(3) * self.cfg.direction_scale_m / self.cfg.rmp_scale_s2
+        entity = self._arrow_entity(t, origin_m, topic.rsplit("/", 1)[-1], v)
+        self._log(topic, fm.SceneUpdate(entities=[entity]), t, fch.SceneUpdateChannel)
 
     def log_rays(self, t_s: float, origin_m, dirs, distance_m, max_range_m: float) -> None:
         """``/rays``: hit points ``origin + dirs * distance`` for rays with distance < ``max_range_m``.
@@ -478,8 +486,9 @@ class EpisodeLogger:
         payload = {"t_s": float(t_s), **{k: _json_value(v) for k, v in metrics.items()}}
         self._log_json("/metrics", METRICS_SCHEMA, payload, t)
 
-    def log_direction_distribution(self, t_s: float, origin_m, dirs, probs) -> None:
-        """``/planner/output``: the planner's direction distribution as a PointCloud.
+    def log_direction_distribution(self, t_s: float, origin_m, dirs, probs,
+                                   topic: str = "/planner/output") -> None:
+        """``topic`` (default ``/planner/output``): a direction distribution as a PointCloud.
 
         Points at ``origin_m + dirs * cfg.direction_scale_m`` for ``dirs`` (M, 3) unit vectors, with a
         float32 ``probability`` field ``probs`` (M,) (colour by it in Foxglove).
@@ -490,7 +499,7 @@ class EpisodeLogger:
             raise ValueError(f"{len(d)} directions but {len(p)} probabilities")
         xyz = np.asarray(origin_m, np.float64).reshape(1, 3) + d * self.cfg.direction_scale_m
         t = sim_time_ns(t_s)
-        self._log("/planner/output", _cloud(t, xyz, p, "probability"), t)
+        self._log(topic, _cloud(t, xyz, p, "probability"), t, fch.PointCloudChannel)
 
     def log_scalar(self, topic: str, t_s: float, value: float) -> None:
         """A scalar time series on ``topic`` (JSON ``{"t_s", "value"}``), e.g. /planner/lstm_influence."""

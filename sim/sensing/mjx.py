@@ -1,6 +1,6 @@
 """The ray sensor in batch: many positions (and many generated worlds) per jitted MJX call.
 
-Same reading model as ``sim.sensor`` (raw MJX ranges go through ``sim.sensor.finalize``), same
+Same reading model as ``sim.sensing.rays`` (raw MJX ranges go through ``sim.sensing.rays.finalize``), same
 geom selection (``RAY_GROUPS``, ``exclude_body``), same world-aligned Halton directions. Runs on
 JAX's default device: the CPU here, a GPU where one is installed; nothing requires a GPU.
 
@@ -30,8 +30,8 @@ from mujoco import mjx
 from scenes.geometry import quat_to_mat
 from scenes.mjcf import RAY_GROUPS, compile_world
 from scenes.world import Box, Sphere, World
-from sim.halton import halton_directions
-from sim.sensor import DEFAULT_SENSOR, SensorConfig, finalize
+from sim.sensing.halton import halton_directions
+from sim.sensing.rays import DEFAULT_SENSOR, SensorConfig, finalize
 
 MJX_RAY_TYPES = tuple(int(t) for t in (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_SPHERE,
                                        mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_ELLIPSOID,
@@ -62,7 +62,7 @@ def ray_cost(model: mujoco.MjModel, exclude_body: int = -1) -> int:
     geoms = _sensed_geoms(model, exclude_body)
     bad = [mujoco.mjtGeom(t).name for t in set(model.geom_type[geoms].tolist()) if t not in MJX_RAY_TYPES]
     if bad:
-        raise ValueError(f"MJX ray cannot hit geoms of type {sorted(bad)}; use sim.sensor on the CPU")
+        raise ValueError(f"MJX ray cannot hit geoms of type {sorted(bad)}; use sim.sensing.rays on the CPU")
     mesh = geoms[model.geom_type[geoms] == mujoco.mjtGeom.mjGEOM_MESH]
     faces = int(model.mesh_facenum[model.geom_dataid[mesh]].sum()) if len(mesh) else 0
     return max(1, len(geoms) - len(mesh) + faces)
@@ -221,5 +221,5 @@ class MultiWorldBatchSensor:
             return _run_chunked(lambda part: self._fn(*self._arrays, part, self._dirs), o, self.chunk, 1)
 
     def cast(self, origins, rng: np.random.Generator | None = None) -> np.ndarray:
-        """(W, B, n) distances in [0, max_range_m] (see ``sim.sensor.finalize``)."""
+        """(W, B, n) distances in [0, max_range_m] (see ``sim.sensing.rays.finalize``)."""
         return finalize(self.cast_raw(origins), self.cfg, rng)[0]
