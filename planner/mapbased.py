@@ -282,9 +282,9 @@ class PathDirection:
 
 
 def _map_planner(method: str):
-    def factory(cfg: MapPlanConfig = DEFAULT_MAP_PLAN, obstacle: ObstacleConfig = DEFAULT_OBSTACLE,
+    def factory(map_plan: MapPlanConfig = DEFAULT_MAP_PLAN, obstacle: ObstacleConfig = DEFAULT_OBSTACLE,
                 goal: GoalConfig = DEFAULT_GOAL, rmp: RmpConfig = DEFAULT_RMP) -> RmpPlanner:
-        return RmpPlanner(method, PathDirection(method, cfg), obstacle, goal, rmp)
+        return RmpPlanner(method, PathDirection(method, map_plan), obstacle, goal, rmp)
 
     factory.__doc__ = f"{method}: plans once on the full ESDF ({MAP_PLANNERS[method].__doc__.split(';')[0]})."
     return factory

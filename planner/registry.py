@@ -7,7 +7,9 @@ registry is complete whenever it is asked. A new planner module is added by appe
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
+import inspect
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -85,6 +87,22 @@ def make_planner(name: str, **overrides) -> Planner:
     if name not in PLANNERS:
         raise UnknownPlannerError(f"unknown planner {name!r}; available: {', '.join(available_planners())}")
     return PLANNERS[name](**overrides)
+
+
+def planner_parameters(name: str) -> dict[str, object]:
+    """The tunable sections of planner ``name``: its factory's keyword arguments whose defaults are
+    frozen config dataclasses (``obstacle``, ``goal``, ``rmp``, ``decode``, ``map_plan``), with them."""
+    _ensure_loaded()
+    if name not in PLANNERS:
+        raise UnknownPlannerError(f"unknown planner {name!r}; available: {', '.join(available_planners())}")
+    params = inspect.signature(PLANNERS[name]).parameters.values()
+    return {p.name: p.default for p in params if dataclasses.is_dataclass(p.default)}
+
+
+def takes_weights(name: str) -> bool:
+    """Whether planner ``name`` flies a checkpoint (its factory takes ``checkpoint=PATH``)."""
+    _ensure_loaded()
+    return name in PLANNERS and "checkpoint" in inspect.signature(PLANNERS[name]).parameters
 
 
 def best_available_planner(order: tuple[str, ...] = BEST_ORDER) -> str:

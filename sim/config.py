@@ -1,71 +1,215 @@
-"""``RunConfig``: the one config of a closed-loop run.
+"""``RunConfig``: the one config tree of a closed-loop run, and the flags every CLI builds it from.
 
-It is the single source for the ``sim.run``/``sim.evaluate`` command lines, the log metadata and the
-evaluation CSV: every field has a flag, and ``resolved()`` gives the nested dict written to logs.
+The tree nests the components' own frozen configs, in the order the data flows:
+
+- ``world``: spec, protocol, seed, the fields (``scenes.fields.FieldConfig``) and the start/goal
+  sampler (``scenes.sampling.SamplingConfig``);
+- ``sensor``: ``sim.sensing.rays.SensorConfig``;
+- ``planner``: name, weights file and its hash, and the planner's tunables: exactly the keyword
+  arguments of its registered factory whose defaults are configs (``obstacle``, ``goal``, ``rmp``,
+  ``decode``, ``map_plan``); a section the planner does not take is ``None``;
+- ``vehicle``: dynamics kind and its config (``PointMassConfig`` or ``QuadrotorConfig``);
+- ``loop``: ``sim.loop.EpisodeConfig``.
+
+``resolve_config`` fills what the names imply (the planner's own defaults, the vehicle's config, the
+weights' hash), so the resolved tree says everything that decides a run's outcome. Its ``identity()``
+(the tree less the per-episode choice and the data folder) is written whole to MCAP metadata, and
+its hash (``identity_hash``) to every CSV row and JSON line: a changed gain is a different run.
+
+Overrides apply in this order: defaults, ``--config FILE.toml``, the named flags (``--world``...),
+then ``--set dotted.key=value`` (``sim.configtree``).
 """
 
 from __future__ import annotations
 
 import argparse
-from dataclasses import asdict, dataclass, field
+import hashlib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
+from planner.decoding import DecodeConfig
+from planner.mapbased import MapPlanConfig
+from planner.policies import GoalConfig, ObstacleConfig
+from planner.registry import best_available_planner, planner_identity, planner_parameters, takes_weights
+from planner.rmp import RmpConfig
+from scenes.fields import DEFAULT_FIELD, FieldConfig
+from scenes.sampling import DEFAULT_SAMPLING, PROTOCOLS, SamplingConfig
+from sim.configtree import ConfigError, apply_overrides, config_hash, parse_set, read_toml, to_dict
 from sim.loop import EpisodeConfig
 from sim.sensing.rays import SensorConfig
+from sim.vehicles import VEHICLE_CONFIGS, PointMassConfig, QuadrotorConfig
 
-DYNAMICS = ("pointmass", "quadrotor")
+PLANNER_SECTIONS = ("obstacle", "goal", "rmp", "decode", "map_plan")
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    spec: str = "sun3d"               # world spec (scenes.registry)
+    protocol: str = "random"          # the paper's protocols: 'fixed' (a) or 'random' (b)
+    seed: int = 0
+    field: FieldConfig = DEFAULT_FIELD
+    sampling: SamplingConfig = DEFAULT_SAMPLING
+
+    def __post_init__(self) -> None:
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(f"protocol must be one of {', '.join(PROTOCOLS)}, got {self.protocol!r}")
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    name: str = "auto"                # registry name; 'auto' = the best available (planner.registry)
+    weights: str = ""                 # checkpoint file to fly; "" = the planner's shipped weights
+    weights_sha256: str = ""          # filled by resolve_config: hash prefix of what is loaded
+    obstacle: ObstacleConfig | None = None
+    goal: GoalConfig | None = None
+    rmp: RmpConfig | None = None
+    decode: DecodeConfig | None = None
+    map_plan: MapPlanConfig | None = None
+
+    def sections(self) -> dict:
+        """The factory keyword arguments this config sets (its non-None sections)."""
+        return {k: getattr(self, k) for k in PLANNER_SECTIONS if getattr(self, k) is not None}
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    dynamics: str = "pointmass"       # the paper's setting
+    params: PointMassConfig | QuadrotorConfig | None = None   # None: the dynamics' defaults
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    world: str = "sun3d"
-    planner: str = "auto"             # 'auto' = best available (learned if weights ship)
-    dynamics: str = "pointmass"       # the paper's setting
-    protocol: str = "random"
-    seed: int = 0
+    world: WorldConfig = field(default_factory=WorldConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    loop: EpisodeConfig = field(default_factory=EpisodeConfig)
+    # the episode's choice and where data is read from: not part of the run's identity
     episode: int = 0
     start_m: tuple[float, float, float] | None = None
     goal_m: tuple[float, float, float] | None = None
     data_dir: str | None = None
-    sensor: SensorConfig = field(default_factory=SensorConfig)
-    loop: EpisodeConfig = field(default_factory=EpisodeConfig)
+
+    def identity(self) -> dict:
+        """The tree that decides outcomes: everything but the episode choice and the data folder."""
+        tree = to_dict(self)
+        for k in ("episode", "start_m", "goal_m", "data_dir"):
+            tree.pop(k)
+        return tree
+
+    def identity_hash(self) -> str:
+        return config_hash(self.identity())
 
     def resolved(self) -> dict:
-        return asdict(self)
+        """The whole tree (identity plus episode choice), as logged."""
+        return to_dict(self)
+
+
+def file_sha256(path: str) -> str:
+    """First 12 hex digits of a file's SHA-256 (the weights id, as ``planner.learned.weights_id``)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:12]
+
+
+def _resolve_planner(p: PlannerConfig) -> PlannerConfig:
+    name = best_available_planner() if p.name == "auto" else p.name
+    defaults = planner_parameters(name)  # raises UnknownPlannerError for an unknown name
+    if p.weights and not takes_weights(name):
+        raise ConfigError(f"planner {name!r} loads no weights; --weights applies to the learned planners")
+    if p.weights and not Path(p.weights).is_file():
+        raise ConfigError(f"weights file {p.weights} not found")
+    sha = file_sha256(p.weights) if p.weights else planner_identity(name)
+    sections = {k: getattr(p, k) if getattr(p, k) is not None else defaults.get(k)
+                for k in PLANNER_SECTIONS}
+    if extra := [k for k, v in sections.items() if v is not None and k not in defaults]:
+        raise ConfigError(f"planner {name!r} takes no {', '.join(extra)} section; it takes "
+                          f"{', '.join(defaults) or 'none'}")
+    return replace(p, name=name, weights_sha256=sha, **sections)
+
+
+def _resolve_vehicle(v: VehicleConfig) -> VehicleConfig:
+    if v.dynamics not in VEHICLE_CONFIGS:
+        raise ConfigError(f"unknown dynamics {v.dynamics!r}; choose one of {', '.join(VEHICLE_CONFIGS)}")
+    want = VEHICLE_CONFIGS[v.dynamics]
+    if v.params is None:
+        return replace(v, params=want())
+    if not isinstance(v.params, want):
+        raise ConfigError(f"vehicle.params is a {type(v.params).__name__}, dynamics "
+                          f"{v.dynamics!r} takes a {want.__name__}")
+    return v
+
+
+def resolve_config(overrides: list[tuple[str, object]], base: RunConfig | None = None) -> RunConfig:
+    """Defaults (or ``base``) with ``overrides`` applied, planner and vehicle sections filled.
+
+    Overrides apply twice: first to pick the planner and dynamics, then again onto the filled
+    sections, so ``planner.obstacle.eta_rep`` works though the section is empty before.
+    """
+    if any(k == "planner.weights_sha256" for k, _ in overrides):
+        raise ConfigError("planner.weights_sha256 is computed from the weights; "
+                          "set planner.weights (--weights)")
+    cfg = apply_overrides(base or RunConfig(), [(k, v) for k, v in overrides if _is_naming(k)])
+    cfg = replace(cfg, planner=_resolve_planner(cfg.planner), vehicle=_resolve_vehicle(cfg.vehicle))
+    return apply_overrides(cfg, [(k, v) for k, v in overrides if not _is_naming(k)])
+
+
+def _is_naming(key: str) -> bool:
+    """Keys that decide which sections exist: they apply before the sections are filled."""
+    return key in ("planner.name", "planner.weights", "vehicle.dynamics") or not key.startswith(
+        ("planner.", "vehicle."))
+
+
+# ---------------------------------------------------------------- command line
+
+# named flags: (flag, dotted key, type, help); each is a shortcut for --set KEY=VALUE
+RUN_FLAGS = (
+    ("--world", "world.spec", str, "world spec (see README)"),
+    ("--planner", "planner.name", str, "planner name, or 'auto'"),
+    ("--weights", "planner.weights", str, "checkpoint file to fly (a learned planner's architecture)"),
+    ("--dynamics", "vehicle.dynamics", str, "pointmass | quadrotor"),
+    ("--protocol", "world.protocol", str, "fixed | random"),
+    ("--seed", "world.seed", int, "base seed of the episodes"),
+    ("--rays", "sensor.n_rays", int, "number of Halton rays"),
+    ("--noise", "sensor.noise_std", float, "multiplicative ray noise σ"),
+    ("--max-steps", "loop.max_steps", int, "planner steps before a timeout"),
+)
 
 
 def _vec3(text: str) -> tuple[float, float, float]:
     parts = text.split(",")
-    if len(parts) != 3:
-        raise argparse.ArgumentTypeError(f"expected x,y,z in metres, got {text!r}")
     try:
-        return tuple(float(p) for p in parts)
-    except ValueError as e:
-        raise argparse.ArgumentTypeError(f"expected x,y,z in metres, got {text!r}") from e
+        if len(parts) == 3:
+            return tuple(float(p) for p in parts)
+    except ValueError:
+        pass
+    raise argparse.ArgumentTypeError(f"expected x,y,z in metres, got {text!r}")
 
 
 def add_run_arguments(ap: argparse.ArgumentParser, single: bool = True) -> None:
-    """The flags of ``RunConfig``; ``single`` adds the one-episode flags (start/goal/episode)."""
-    d = RunConfig()
-    ap.add_argument("--world", default=d.world, help="world spec (see README)")
-    ap.add_argument("--planner", default=d.planner, help="planner name, or 'auto'")
-    ap.add_argument("--dynamics", choices=DYNAMICS, default=d.dynamics)
-    ap.add_argument("--protocol", choices=("fixed", "random"), default=d.protocol)
-    ap.add_argument("--seed", type=int, default=d.seed)
-    ap.add_argument("--rays", type=int, default=d.sensor.n_rays, help="number of Halton rays")
-    ap.add_argument("--noise", type=float, default=d.sensor.noise_std, help="multiplicative ray noise σ")
-    ap.add_argument("--max-steps", type=int, default=d.loop.max_steps)
+    """The config flags; ``single`` adds the one-episode flags (start/goal/episode)."""
+    for flag, key, kind, text in RUN_FLAGS:
+        ap.add_argument(flag, type=kind, default=None, help=f"{text} (= --set {key}=...)")
+    ap.add_argument("--config", type=Path, default=None, metavar="FILE.toml",
+                    help="config file: TOML tables are the tree's sections")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override one config leaf, e.g. planner.obstacle.eta_rep=100 (repeatable)")
     ap.add_argument("--data-dir", default=None, help="raw scan data (default $SCAN_DATA_DIR)")
     if single:
-        ap.add_argument("--episode", type=int, default=d.episode)
+        ap.add_argument("--episode", type=int, default=0)
         ap.add_argument("--start", type=_vec3, default=None, metavar="x,y,z")
         ap.add_argument("--goal", type=_vec3, default=None, metavar="x,y,z")
 
 
+def overrides_from_args(args: argparse.Namespace) -> list[tuple[str, object]]:
+    """Config file, then named flags, then ``--set``, as dotted overrides."""
+    out = read_toml(args.config) if args.config is not None else []
+    out += [(key, getattr(args, flag[2:].replace("-", "_"))) for flag, key, _, _ in RUN_FLAGS
+            if getattr(args, flag[2:].replace("-", "_")) is not None]
+    return out + parse_set(args.set)
+
+
 def config_from_args(args: argparse.Namespace) -> RunConfig:
-    d = RunConfig()
-    sensor = SensorConfig(**{**asdict(d.sensor), "n_rays": args.rays, "noise_std": args.noise})
-    loop = EpisodeConfig(**{**asdict(d.loop), "max_steps": args.max_steps})
-    return RunConfig(world=args.world, planner=args.planner, dynamics=args.dynamics,
-                     protocol=args.protocol, seed=args.seed, episode=getattr(args, "episode", 0),
-                     start_m=getattr(args, "start", None), goal_m=getattr(args, "goal", None),
-                     data_dir=args.data_dir, sensor=sensor, loop=loop)
+    """The resolved ``RunConfig`` of parsed flags; raises ``ConfigError`` (one line)."""
+    base = RunConfig(episode=getattr(args, "episode", 0), start_m=getattr(args, "start", None),
+                     goal_m=getattr(args, "goal", None), data_dir=args.data_dir)
+    return resolve_config([(k, str(v)) if not isinstance(v, str) else (k, v)
+                           for k, v in overrides_from_args(args)], base)

@@ -14,9 +14,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from scenes.fields import GeodesicField
+from scenes.fields import DEFAULT_FIELD, FieldConfig, GeodesicField
 from scenes.registry import WorldSpec, parse_world_spec
-from scenes.sampling import PROTOCOLS, episode_rng, fixed_episode, sample_random_episode
+from scenes.sampling import (
+    DEFAULT_SAMPLING,
+    PROTOCOLS,
+    SamplingConfig,
+    episode_rng,
+    fixed_episode,
+    sample_random_episode,
+)
 from scenes.scene import Scene, load_scene
 
 
@@ -40,20 +47,24 @@ def episode_world(spec: WorldSpec, index: int) -> WorldSpec:
 
 
 def make_episode(world: str | WorldSpec, protocol: str, seed: int, index: int,
-                 data_dir: str | None = None, start_m=None, goal_m=None, progress: bool = False) -> Episode:
-    """Build episode ``index``; an explicit ``start_m``/``goal_m`` overrides the protocol."""
+                 data_dir: str | None = None, start_m=None, goal_m=None, progress: bool = False,
+                 field_cfg: FieldConfig = DEFAULT_FIELD,
+                 sampling: SamplingConfig = DEFAULT_SAMPLING) -> Episode:
+    """Build episode ``index``; an explicit ``start_m``/``goal_m`` overrides the protocol.
+
+    ``field_cfg`` sets the scene's ESDF/geodesic grid, ``sampling`` the random protocol's rules."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"unknown protocol {protocol!r}; expected one of {PROTOCOLS}")
     spec = world if isinstance(world, WorldSpec) else parse_world_spec(world)
     if start_m is not None and goal_m is not None:
-        scene = load_scene(spec, data_dir, progress=progress)
+        scene = load_scene(spec, data_dir, field_cfg=field_cfg, progress=progress)
         return Episode(scene, index, np.asarray(start_m, float), np.asarray(goal_m, float), None)
     spec = episode_world(spec, index)
     if protocol == "fixed":
         start, goal = fixed_episode()
         keepout = (start, goal) if spec.is_generated else None
-        scene = load_scene(spec, data_dir, keepout=keepout, progress=progress)
+        scene = load_scene(spec, data_dir, keepout=keepout, field_cfg=field_cfg, progress=progress)
         return Episode(scene, index, start, goal, None)
-    scene = load_scene(spec, data_dir, progress=progress)
-    start, goal, geo = sample_random_episode(scene.esdf, scene.geodesic, episode_rng(seed, index))
+    scene = load_scene(spec, data_dir, field_cfg=field_cfg, progress=progress)
+    start, goal, geo = sample_random_episode(scene.esdf, scene.geodesic, episode_rng(seed, index), sampling)
     return Episode(scene, index, start, goal, geo)

@@ -18,9 +18,9 @@ from pathlib import Path
 import pytest
 
 from sim import evaluate
-from sim.config import RunConfig
+from sim.config import resolve_config
+from sim.eval import runner
 from sim.logs.reader import read_log
-from sim.loop import EpisodeConfig
 
 EMPTY = "sphere_box:0:0"
 FLIGHT = ("--world", EMPTY, "--planner", "baseline", "--start", "1,1,1", "--goal", "9,9,9",
@@ -138,7 +138,7 @@ def test_evaluate_resumes_after_a_torn_line(three_episodes, tmp_path, capsys):
     with out.open(newline="") as f:
         lines = f.read().splitlines(keepends=True)
     torn = lines[-1].rstrip("\r\n").split(",")
-    torn[list(evaluate.COLUMNS).index("episode")] = "3"
+    torn[list(runner.COLUMNS).index("episode")] = "3"
     torn_text = ",".join(torn)[:-1]
     with out.open("a", newline="") as f:
         f.write(torn_text)
@@ -149,7 +149,7 @@ def test_evaluate_resumes_after_a_torn_line(three_episodes, tmp_path, capsys):
     assert after[:3] == before                       # not recomputed: same wall_s and all
     assert len(after) == 4 and after[3]["episode"] == "3" and after[3]["world"] == "sphere_box:30:3"
     assert torn_text not in out.read_text()
-    assert all(None not in r.values() and len(r) == len(evaluate.COLUMNS) for r in after)
+    assert all(None not in r.values() and len(r) == len(runner.COLUMNS) for r in after)
     assert summary["episodes"] == 4 and sum(summary["outcomes"].values()) == 4
 
 
@@ -158,16 +158,16 @@ def test_read_rows_drops_a_torn_line_mid_row(three_episodes, tmp_path):
     shutil.copy(three_episodes, out)
     with out.open("a", newline="") as f:
         f.write("sphere_box:30:3,baseline,pointmass,random,0,3,1.2")
-    assert evaluate.read_rows(out) == _rows(three_episodes)
+    assert runner.read_rows(out) == _rows(three_episodes)
 
 
 def test_same_episode_same_start_goal_for_every_planner(three_episodes):
     base = {int(r["episode"]): r for r in _rows(three_episodes)}
-    cfg = RunConfig(world="sphere_box:30", planner="expert", loop=EpisodeConfig(max_steps=2))
+    cfg = resolve_config([("world.spec", "sphere_box:30"), ("planner.name", "expert"), ("loop.max_steps", 2)])
     keys = ("world", "start_x", "start_y", "start_z", "goal_x", "goal_y", "goal_z")
     starts = set()
     for i in (0, 2):
-        row = evaluate.run_one(cfg, i)
+        row = runner.run_one(cfg, i)
         assert row["planner"] == "expert"
         assert {k: str(row[k]) for k in keys} == {k: base[i][k] for k in keys}
         starts.add(base[i]["start_x"])
@@ -184,7 +184,7 @@ def test_evaluate_refuses_a_csv_of_another_planner(three_episodes, tmp_path, cap
     captured = capsys.readouterr()
     err = captured.err.strip().splitlines()
     assert captured.out == "" and len(err) == 1
-    assert "another run" in err[0] and "'planner': 'baseline'" in err[0] and "--out" in err[0]
+    assert "another run" in err[0] and "planner.name" in err[0] and "--out" in err[0]
     assert out.read_bytes() == before
 
 
@@ -193,30 +193,30 @@ def test_evaluate_refuses_rows_of_other_weights(tmp_path):
     rows without the column (older files, planners without weights) read as no weights."""
     from planner.registry import planner_identity
 
-    cfg = RunConfig(world="sphere_box:30", planner="sffn")
+    cfg = resolve_config([("world.spec", "sphere_box:30"), ("planner.name", "sffn")])
     row = {"planner": "sffn", "dynamics": "pointmass", "protocol": "random", "seed": "0"}
     current = planner_identity("sffn")
     assert len(current) == 12 and planner_identity("baseline") == ""
-    evaluate._check_identity([row | {"weights": current}], cfg, tmp_path / "x.csv")
+    runner.check_identity([row | {"weights": current}], cfg, tmp_path / "x.csv")
     for stale in ("0" * 12, ""):
-        with pytest.raises(ValueError, match="another run"):
-            evaluate._check_identity([row | {"weights": stale}], cfg, tmp_path / "x.csv")
-    base_cfg = replace(cfg, planner="baseline")
-    evaluate._check_identity([row | {"planner": "baseline"}], base_cfg, tmp_path / "x.csv")
+        with pytest.raises(ValueError, match="another run.*planner.weights_sha256"):
+            runner.check_identity([row | {"weights": stale}], cfg, tmp_path / "x.csv")
+    base_cfg = resolve_config([("world.spec", "sphere_box:30"), ("planner.name", "baseline")])
+    runner.check_identity([row | {"planner": "baseline"}], base_cfg, tmp_path / "x.csv")
 
 
 def test_evaluate_refuses_rows_of_other_sensor_noise(tmp_path):
     """Noise, ray count and step limit are part of a CSV's identity; rows of files written before
     those columns existed read as the defaults they ran with."""
-    cfg = RunConfig(world="sphere_box:30", planner="baseline")
+    cfg = resolve_config([("world.spec", "sphere_box:30"), ("planner.name", "baseline")])
     noisy = replace(cfg, sensor=replace(cfg.sensor, noise_std=0.3))
     row = {"planner": "baseline", "weights": "", "dynamics": "pointmass", "protocol": "random", "seed": "0"}
-    evaluate._check_identity([row], cfg, tmp_path / "x.csv")                       # old file: defaults
-    evaluate._check_identity([row | {"noise_std": "0.3"}], noisy, tmp_path / "x.csv")
+    runner.check_identity([row], cfg, tmp_path / "x.csv")                       # old file: defaults
+    runner.check_identity([row | {"noise_std": "0.3"}], noisy, tmp_path / "x.csv")
     for rows, c in (([row], noisy), ([row | {"noise_std": "0.3"}], cfg), ([row | {"max_steps": "50"}], cfg)):
         with pytest.raises(ValueError, match="another run"):
-            evaluate._check_identity(rows, c, tmp_path / "x.csv")
+            runner.check_identity(rows, c, tmp_path / "x.csv")
     old = tmp_path / "old.csv"
     old.write_text("world,planner,episode,outcome,wall_s\nsphere_box:30:0,baseline,0,success,1.0\n")
-    (r,) = evaluate.read_rows(old)
+    (r,) = runner.read_rows(old)
     assert (r["noise_std"], r["n_rays"], r["max_steps"], r["weights"]) == ("0.0", "1024", "1000", "")

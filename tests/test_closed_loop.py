@@ -20,11 +20,11 @@ from scenes.geometry import sdf_primitives
 from scenes.registry import WorldSpec
 from scenes.scene import Scene, load_scene
 from scenes.world import Box, World
-from sim.config import RunConfig
+from sim.config import RunConfig, resolve_config
 from sim.episodes import make_episode
+from sim.eval.flight import fly
 from sim.logs.reader import _Decoder, read_episode
 from sim.loop import EpisodeConfig, EpisodeResult, Outcome, run_episode
-from sim.run import fly
 from sim.sensing.rays import RaySensor, SensorConfig
 from sim.vehicles import make_vehicle
 
@@ -182,8 +182,9 @@ def test_outcome_words(pm_empty, wall_baseline, wall_push):
 
 
 def _noisy_cfg(seed: int, noise: float = 0.05) -> RunConfig:
-    return RunConfig(world=EMPTY, planner="baseline", seed=seed, start_m=tuple(START), goal_m=tuple(GOAL),
-                     sensor=SensorConfig(noise_std=noise), loop=EpisodeConfig(max_steps=60))
+    return resolve_config([("world.spec", EMPTY), ("planner.name", "baseline"), ("world.seed", seed),
+                           ("sensor.noise_std", noise), ("loop.max_steps", 60)],
+                          RunConfig(start_m=tuple(START), goal_m=tuple(GOAL)))
 
 
 def test_same_seed_gives_identical_positions(empty):
@@ -211,8 +212,9 @@ def _ray_clouds(path) -> list[np.ndarray]:
 
 
 def test_mcap_log_of_a_quadrotor_run(tmp_path, empty):
-    cfg = RunConfig(world=EMPTY, planner="baseline", dynamics="quadrotor", seed=3, start_m=tuple(START),
-                    goal_m=tuple(GOAL), sensor=SensorConfig(n_rays=256), loop=EpisodeConfig(max_steps=40))
+    cfg = resolve_config([("world.spec", EMPTY), ("planner.name", "baseline"),
+                          ("vehicle.dynamics", "quadrotor"), ("world.seed", 3), ("sensor.n_rays", 256), ("loop.max_steps", 40)],
+                         RunConfig(start_m=tuple(START), goal_m=tuple(GOAL)))
     episode = make_episode(EMPTY, "random", 3, 0, start_m=START, goal_m=GOAL)
     path = tmp_path / "run.mcap"
     r = fly(cfg, episode, path)

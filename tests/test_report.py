@@ -8,25 +8,26 @@ from pathlib import Path
 
 import pytest
 
-from sim import evaluate, report
+from sim.eval import report, runner
+from sim.eval.stats import mcnemar_exact
 
 
 def test_mcnemar_exact_matches_hand_computed_binomial_tails():
-    assert report.mcnemar_exact(0, 0) == 1.0
-    assert report.mcnemar_exact(10, 0) == pytest.approx(2 * 0.5 ** 10)       # 0.00195
-    assert report.mcnemar_exact(3, 1) == pytest.approx(2 * (1 + 4) / 16)     # 0.625
-    assert report.mcnemar_exact(1, 3) == report.mcnemar_exact(3, 1)
-    assert report.mcnemar_exact(5, 5) == 1.0                                  # capped
-    assert report.mcnemar_exact(12, 2) == pytest.approx(2 * sum(math.comb(14, i) for i in range(3)) / 2 ** 14)
+    assert mcnemar_exact(0, 0) == 1.0
+    assert mcnemar_exact(10, 0) == pytest.approx(2 * 0.5 ** 10)       # 0.00195
+    assert mcnemar_exact(3, 1) == pytest.approx(2 * (1 + 4) / 16)     # 0.625
+    assert mcnemar_exact(1, 3) == mcnemar_exact(3, 1)
+    assert mcnemar_exact(5, 5) == 1.0                                  # capped
+    assert mcnemar_exact(12, 2) == pytest.approx(2 * sum(math.comb(14, i) for i in range(3)) / 2 ** 14)
 
 
 def _csv(path: Path, planner: str, outcomes: str, world: str = "sphere_box:120", goal_y=None,
          noise: str = "0.0") -> Path:
     with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, evaluate.COLUMNS)
+        w = csv.DictWriter(f, runner.COLUMNS)
         w.writeheader()
         for i, o in enumerate(outcomes):
-            row = dict.fromkeys(evaluate.COLUMNS, "0")
+            row = dict.fromkeys(runner.COLUMNS, "0")
             row |= {"world": f"{world}:{i}", "planner": planner, "weights": "", "dynamics": "pointmass",
                     "protocol": "random", "seed": "0", "episode": str(i), "wall_s": "1.0", "noise_std": noise,
                     "outcome": {"s": "success", "t": "timeout", "c": "collision"}[o]}
@@ -45,7 +46,7 @@ def test_paired_counts_the_episodes_only_one_planner_solved(tmp_path):
     cells = [c.strip() for c in lines[2].strip("|").split("|")]
     # ffn solves episodes 2, 3, 5 that the baseline did not; the baseline solves 9 that ffn did not
     assert cells[:9] == ["sphere_box:120", "pointmass", "ffn", "baseline", "10", "8", "6", "3", "1"]
-    assert float(cells[9]) == pytest.approx(report.mcnemar_exact(3, 1), rel=1e-3)
+    assert float(cells[9]) == pytest.approx(mcnemar_exact(3, 1), rel=1e-3)
 
 
 def test_paired_cli_writes_the_table(tmp_path, capsys):
@@ -111,7 +112,7 @@ def test_compare_reports_slowest_query_and_each_planners_memory(tmp_path, scene_
         for r, q in zip(rows, slowest, strict=True):
             r |= {"world": "sphere_box:0:0", "query_ms_max": q, "goal_x": "5", "goal_y": "5", "goal_z": "5"}
         with path.open("w", newline="") as f:
-            w = csv.DictWriter(f, evaluate.COLUMNS)
+            w = csv.DictWriter(f, runner.COLUMNS)
             w.writeheader()
             w.writerows(rows)
     text = report.compare([tmp_path / "baseline.csv", tmp_path / "rrt_star.csv"])

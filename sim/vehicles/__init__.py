@@ -14,6 +14,7 @@ from sim.vehicles.quadrotor import Quadrotor, QuadrotorConfig
 
 _REGISTRY = {"pointmass": (PointMass, PointMassConfig), "quadrotor": (Quadrotor, QuadrotorConfig)}
 VEHICLE_KINDS = tuple(_REGISTRY)
+VEHICLE_CONFIGS = {kind: cfg_cls for kind, (_, cfg_cls) in _REGISTRY.items()}  # kind -> its config type
 
 
 def make_vehicle(kind: str, scene: Scene, cfg: PointMassConfig | QuadrotorConfig | None = None) -> Vehicle:
@@ -28,5 +29,5 @@ def make_vehicle(kind: str, scene: Scene, cfg: PointMassConfig | QuadrotorConfig
     return cls(scene, cfg)
 
 
-__all__ = ["VEHICLE_KINDS", "ControllerGains", "PointMass", "PointMassConfig", "Quadrotor",
+__all__ = ["VEHICLE_CONFIGS", "VEHICLE_KINDS", "ControllerGains", "PointMass", "PointMassConfig", "Quadrotor",
            "QuadrotorConfig", "Vehicle", "VehicleState", "make_vehicle"]

@@ -1,0 +1,190 @@
+"""Decoding a network's distribution over the Halton directions into one goal direction.
+
+``mode="topk"`` is rmp_dl's decoding (``halton_decoding.MaxSumDecoder``, the paper's
+``max_sum50_decoder``): the probability-weighted sum of the k most probable directions, normalised
+(``planner.npnet.decode_topk_one``, ``planner.networks.decode_topk``). Where the distribution has
+two opposite modes (left or right around a wall) that average points between them, at the wall.
+
+``mode="modes"`` (issue 12 §4) clusters the top-k directions into modes and follows one:
+
+- ``cluster_modes``: greedy, in order of probability: the most probable direction not yet in a
+  mode seeds a new one, which absorbs every remaining top-k direction within ``cluster_angle_deg``
+  of the seed. A mode is its probability-weighted mean direction (normalised) and its mass, the
+  fraction of the top-k probability it holds.
+- ``select_mode``: keep the mode nearest to the previous step's chosen direction (if one lies within
+  ``keep_angle_deg`` of it) unless the heaviest mode's mass exceeds the kept one's by the factor
+  ``switch_margin`` (hysteresis); on the first step, or when the kept mode has vanished, the heaviest.
+  Modes lighter than ``min_mode_mass`` are ignored (the heaviest never is).
+
+The decoded direction is the chosen mode's mean direction. ``ModeDecoder`` carries the previous
+choice over an episode. Both kernels are compiled (numba): a few µs per 40 ms step for k = 50.
+Directions are unit vectors (n, 3), world frame; probabilities (n,) sum to 1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from planner.npnet import kth_largest
+
+DECODE_MODES = ("topk", "modes")
+
+
+@dataclass(frozen=True)
+class DecodeConfig:
+    """How ``LearnedDirection`` turns the network's distribution into a direction."""
+
+    top_k: int = 50                   # rmp_dl max_sum50_decoder: the k most probable directions
+    mode: str = "topk"                # 'topk': their weighted mean (rmp_dl); 'modes': mode selection
+    cluster_angle_deg: float = 45.0   # a top-k direction within this angle of a mode's seed joins it;
+    #                                   one mode's top-50 spans a ~26° cap of the 1024 directions
+    switch_margin: float = 3.0        # the heaviest mode takes over only with > 3 x the kept mode's
+    #                                   mass (hysteresis; 1 = always the heaviest). At a wall's edge the
+    #                                   shipped FFN's two modes swing between 0.3 and 0.7 of the mass
+    #                                   from step to step; 1.5 and 2 switched there in a loop
+    min_mode_mass: float = 0.05       # modes with less of the top-k mass are ignored (≈ 2-3 directions)
+    keep_angle_deg: float = 45.0      # the previous direction's mode continues as the nearest mode
+    #                                   within this angle (a mode turns < 10° in one 40 ms step)
+
+    def __post_init__(self) -> None:
+        if self.mode not in DECODE_MODES:
+            raise ValueError(f"DecodeConfig.mode must be one of {DECODE_MODES}, got {self.mode!r}")
+        if isinstance(self.top_k, bool) or not isinstance(self.top_k, int) or self.top_k < 1:
+            raise ValueError(f"DecodeConfig.top_k must be a positive int, got {self.top_k!r}")
+        for name in ("cluster_angle_deg", "keep_angle_deg"):
+            v = getattr(self, name)
+            if not 0.0 < v < 90.0:  # below 90°: every member leans towards its seed, so a mean exists
+                raise ValueError(f"DecodeConfig.{name} must be in (0, 90) degrees, got {v!r}")
+        if not (math.isfinite(self.switch_margin) and self.switch_margin >= 1.0):
+            raise ValueError(f"DecodeConfig.switch_margin must be a finite ratio >= 1, got {self.switch_margin!r}")
+        if not 0.0 <= self.min_mode_mass < 1.0:
+            raise ValueError(f"DecodeConfig.min_mode_mass must be in [0, 1), got {self.min_mode_mass!r}")
+
+    @property
+    def cluster_cos(self) -> float:
+        return math.cos(math.radians(self.cluster_angle_deg))
+
+    @property
+    def keep_cos(self) -> float:
+        return math.cos(math.radians(self.keep_angle_deg))
+
+
+DEFAULT_DECODE = DecodeConfig()              # rmp_dl's top-50 decoding: the shipped results
+MODES_DECODE = DecodeConfig(mode="modes")    # the ``*_modes`` planners
+
+
+@njit(cache=True)
+def top_k_order(probs, k):  # pragma: no cover - compiled
+    """Indices (k,) of the k most probable of ``probs`` (n,), most probable first; ties in index
+    order, and of ties at the k-th place the lowest indices (the set ``decode_topk_one`` sums)."""
+    k = min(k, len(probs))
+    kth = kth_largest(probs, k)
+    idx = np.empty(k, np.int64)
+    taken = 0
+    for strict in (True, False):
+        for i in range(len(probs)):
+            if taken < k and ((probs[i] > kth) if strict else (probs[i] == kth)):
+                idx[taken] = i
+                taken += 1
+    for a in range(1, k):  # stable insertion sort, descending probability
+        j, v = a, idx[a]
+        while j > 0 and probs[idx[j - 1]] < probs[v]:
+            idx[j] = idx[j - 1]
+            j -= 1
+        idx[j] = v
+    return idx
+
+
+@njit(cache=True)
+def cluster_modes(probs, directions, k, cluster_cos):  # pragma: no cover - compiled
+    """Greedy modes of the top-k of ``probs`` (n,) over unit ``directions`` (n, 3): -> (mean
+    directions (m, 3) float64 unit, masses (m,) float64 summing to 1), in the order of their seeds'
+    probability. Zero-probability directions join no mode (they add nothing)."""
+    order = top_k_order(probs, k)
+    k = len(order)
+    member = np.zeros(k, np.bool_)
+    sums, mass = np.zeros((k, 3)), np.zeros(k)
+    m = 0
+    for a in range(k):
+        s = order[a]
+        if member[a] or not probs[s] > 0:
+            continue
+        for b in range(a, k):
+            j = order[b]
+            if member[b] or not probs[j] > 0:
+                continue
+            c = directions[s, 0] * directions[j, 0] + directions[s, 1] * directions[j, 1] \
+                + directions[s, 2] * directions[j, 2]
+            if c >= cluster_cos:
+                member[b] = True
+                p = np.float64(probs[j])
+                for x in range(3):
+                    sums[m, x] += p * directions[j, x]
+                mass[m] += p
+        m += 1
+    total = mass[:m].sum()
+    for i in range(m):
+        sums[i] /= np.sqrt(sums[i, 0] ** 2 + sums[i, 1] ** 2 + sums[i, 2] ** 2)
+    return sums[:m].copy(), mass[:m] / total
+
+
+@njit(cache=True)
+def select_mode(mode_dirs, mode_mass, prev_dir, keep_cos, switch_margin, min_mode_mass):  # pragma: no cover
+    """(index of the chosen mode, switched, number of modes considered). ``prev_dir`` (3,) is the
+    previous step's chosen direction, zero on an episode's first step. The heaviest mode (lowest
+    index of equal masses) is always considered, the others only with ``min_mode_mass`` or more."""
+    heaviest = int(np.argmax(mode_mass))
+    kept, kept_cos, n = -1, -2.0, 0
+    for i in range(len(mode_mass)):
+        if i != heaviest and mode_mass[i] < min_mode_mass:
+            continue
+        n += 1
+        c = mode_dirs[i, 0] * prev_dir[0] + mode_dirs[i, 1] * prev_dir[1] + mode_dirs[i, 2] * prev_dir[2]
+        if c >= keep_cos and c > kept_cos:
+            kept, kept_cos = i, c
+    if prev_dir[0] == 0.0 and prev_dir[1] == 0.0 and prev_dir[2] == 0.0:
+        return heaviest, False, n          # first step
+    if kept < 0:
+        return heaviest, True, n           # the followed mode vanished
+    if mode_mass[heaviest] > switch_margin * mode_mass[kept]:
+        return heaviest, heaviest != kept, n
+    return kept, False, n
+
+
+class ModeChoice(NamedTuple):
+    """One step of mode selection: unit ``direction`` (3,) of the chosen mode, the number of modes
+    considered, whether it switched from the previous step's mode, and all modes found."""
+
+    direction: np.ndarray
+    n_modes: int
+    switched: bool
+    mode_dirs: np.ndarray      # (m, 3)
+    mode_mass: np.ndarray      # (m,)
+
+
+class ModeDecoder:
+    """``mode="modes"`` decoding with the previous choice as per-episode state (``reset``)."""
+
+    def __init__(self, cfg: DecodeConfig, directions: np.ndarray):
+        self.cfg = cfg
+        self.directions = np.ascontiguousarray(directions, np.float64)
+        self._cluster_cos, self._keep_cos = cfg.cluster_cos, cfg.keep_cos
+        self._prev = np.zeros(3)
+        self.decode(np.full(len(self.directions), 1.0 / len(self.directions), np.float32))  # compile now
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev = np.zeros(3)
+
+    def decode(self, probs: np.ndarray) -> ModeChoice:
+        """The chosen mode of ``probs`` (n,) (float32 or float64) given the previous choice."""
+        dirs, mass = cluster_modes(probs, self.directions, self.cfg.top_k, self._cluster_cos)
+        i, switched, n = select_mode(dirs, mass, self._prev, self._keep_cos, self.cfg.switch_margin,
+                                     self.cfg.min_mode_mass)
+        self._prev = dirs[i]
+        return ModeChoice(dirs[i], n, switched, dirs, mass)
