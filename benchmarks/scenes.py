@@ -3,7 +3,7 @@
     python -m benchmarks.scenes [--worlds sb120 planes:50:0 bundlefusion_apt0] [--data-dir D]
 
 Every world is built into a fresh temporary ``SCENE_CACHE_DIR``, so "cold" really is cold. The
-geodesic field goes to ``scenes.build.representative_goal``. Scanned worlds need their raw data
+geodesic field goes to ``scenes.summary.representative_goal``. Scanned worlds need their raw data
 (``--data-dir`` or ``$SCAN_DATA_DIR``) and the scan pipeline; without either they are skipped with a
 message. Targets: generated worlds cold + FMM < 5 s; a cached scan < 3 s.
 """
@@ -23,10 +23,10 @@ from pathlib import Path
 if not __package__:  # run as a file: its own folder would shadow the ``scenes`` package
     sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
-from scenes.build import representative_goal  # noqa: E402
 from scenes.fields import compute_esdf  # noqa: E402
 from scenes.registry import parse_world_spec  # noqa: E402
 from scenes.scene import load_scene  # noqa: E402
+from scenes.summary import representative_goal  # noqa: E402
 
 DEFAULT_WORLDS = ("sb120", "planes:50:0", "bundlefusion_apt0")
 SCAN_MODULES = ("scenes.scans.pipeline", "scenes.decompose")

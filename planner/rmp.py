@@ -61,11 +61,6 @@ def pinv_sym(A: np.ndarray, cfg: RmpConfig = DEFAULT_RMP) -> np.ndarray:
     return (vec * inv[..., None, :]) @ np.swapaxes(vec, -1, -2)
 
 
-def to_natural(f: np.ndarray, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Natural form ``(A f, A)`` of policies f (..., 3), A (..., 3, 3)."""
-    return np.einsum("...ij,...j->...i", A, f), A
-
-
 @njit(cache=True)
 def _eig_solve(b, lam, vec, shift, rtol, atol):  # pragma: no cover - compiled
     """``(A + shift·I)⁺ b`` (3,) from ``A = vec·diag(lam)·vecᵀ``: eigenvalues λ + shift with

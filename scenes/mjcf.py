@@ -16,6 +16,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from scenes.constants import PHYSICS_DT_S
 from scenes.world import Box, Sphere, TriMesh, World
 
 GROUP_PRIMITIVE, GROUP_RAY_MESH, GROUP_HULL, GROUP_VEHICLE = 0, 1, 2, 3
@@ -62,7 +63,7 @@ def build_spec(world: World, hulls: tuple[TriMesh, ...] = ()) -> mujoco.MjSpec:
     """An ``MjSpec`` of the world: primitives as native geoms, meshes as ray meshes plus hulls."""
     spec = mujoco.MjSpec()
     spec.modelname = world.name.replace(":", "_").replace("/", "_")
-    spec.option.timestep = 0.002
+    spec.option.timestep = PHYSICS_DT_S
     spec.compiler.degree = False
     _add_materials(spec)
     for i, p in enumerate(world.primitives):

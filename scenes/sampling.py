@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from scenes.constants import ESDF_MARGIN_M
 from scenes.fields import Esdf, GeodesicField
 from scenes.generators import FIXED_GOAL_M, FIXED_START_M
 
@@ -19,7 +20,7 @@ from scenes.generators import FIXED_GOAL_M, FIXED_START_M
 @dataclass(frozen=True)
 class SamplingConfig:
     min_separation_m: float = 3.0   # paper: start/goal at least 3 m apart
-    esdf_margin_m: float = 0.4      # paper: 0.4 m ESDF margin
+    esdf_margin_m: float = ESDF_MARGIN_M  # paper: 0.4 m ESDF margin
     require_no_los: bool = True     # paper: no line of sight between start and goal
     max_tries: int = 2000
     los_step_m: float = 0.05

@@ -146,11 +146,22 @@ def plot(log: EpisodeLog, out: Path, summary: LogSummary) -> None:
     plt.close(fig)
 
 
+def run_config(log: EpisodeLog) -> dict:
+    """``{"config": tree, "config_hash": h}`` of the run that wrote ``log`` (its MCAP metadata)."""
+    run = log.metadata.get("run", {})
+    try:
+        tree = json.loads(run.get("config", "null"))
+    except json.JSONDecodeError:
+        tree = None
+    return {"config": tree, "config_hash": run.get("config_hash")}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.inspect", description=__doc__.splitlines()[0])
     ap.add_argument("log", type=Path, help="episode log (.mcap)")
     ap.add_argument("--plot", type=Path, metavar="OUT.png", help="write a top-down plot")
-    ap.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    ap.add_argument("--json", action="store_true",
+                    help="print the summary, the run's whole config tree and its hash as one JSON object")
     args = ap.parse_args(argv)
     try:
         log = read_episode(args.log, geometry=args.plot is not None)
@@ -160,7 +171,8 @@ def main(argv: list[str] | None = None) -> int:
     summary = summarize(log)
     if summary.warning:
         print(f"warning: {summary.warning}", file=sys.stderr)
-    print(json.dumps(summary.to_dict(), sort_keys=True) if args.json else format_summary(summary))
+    print(json.dumps(summary.to_dict() | run_config(log), sort_keys=True) if args.json
+          else format_summary(summary))
     if args.plot is not None:
         plot(log, args.plot, summary)
     return 0

@@ -123,10 +123,6 @@ def parity(net: HaltonDirectionNet, path: str | Path, batch: int = 8, seed: int 
             for n, r, o in zip(outs, ref, got, strict=True)}
 
 
-def max_abs_diff(net: HaltonDirectionNet, path: str | Path) -> dict[str, float]:
-    return {k: d.abs for k, d in parity(net, path).items()}
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m training.export", description=__doc__.split("\n")[0])
     p.add_argument("checkpoint")

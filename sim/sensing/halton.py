@@ -14,8 +14,10 @@ from functools import lru_cache
 
 import numpy as np
 
+from scenes.constants import N_RAYS
+
 HALTON_START_INDEX = 0  # reactive_avoidance raycastKernel: id = thread index, from 0
-DEFAULT_N_RAYS = 1024   # paper: 1024 rays (N_sqrt = 32 in reactive_avoidance)
+DEFAULT_N_RAYS = N_RAYS  # paper: 1024 rays (scenes.constants)
 
 
 def halton(i: int, base: int) -> float:

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from scenes.constants import RAY_RANGE_M
 from scenes.mjcf import RAY_GROUPS
 from sim.sensing.halton import DEFAULT_N_RAYS, halton_directions
 
@@ -43,7 +44,7 @@ class SensorConfig:
     """Ray sensor parameters."""
 
     n_rays: int = DEFAULT_N_RAYS   # paper: 1024 Halton rays
-    max_range_m: float = 10.0      # paper: L = 10 m ray length
+    max_range_m: float = RAY_RANGE_M  # paper: L = 10 m ray length
     robot_radius_m: float = 0.0    # offset subtracted from hits (clearance instead of range)
     noise_std: float = 0.0         # multiplicative range noise sigma (rmp_dl RayNoiser noise_std)
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from scenes.constants import PLANNER_DT_S
 from scenes.scene import Scene
 from sim.vehicles.base import VehicleState, as_command, esdf_hits, segment_hits_scene, trapezoid_step
 
@@ -20,7 +21,7 @@ _LEVEL_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
 
 @dataclass(frozen=True)
 class PointMassConfig:
-    dt_s: float = 0.04           # rmp_dl general_config.yml planner.dt (25 Hz)
+    dt_s: float = PLANNER_DT_S   # rmp_dl general_config.yml planner.dt (25 Hz)
     robot_radius_m: float = 0.0  # the paper's point robot; >0 inflates the collision checks
     n_ring_rays: int = 8         # offset rays around the segment when robot_radius_m > 0
 

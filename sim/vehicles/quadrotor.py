@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from scenes.constants import PHYSICS_DT_S, PLANNER_DT_S
 from scenes.mjcf import CONTACT_BIT, GROUP_VEHICLE
 from scenes.scene import Scene
 from sim.vehicles.base import VehicleState, as_command, body_geoms, trapezoid_at, vehicle_in_contact
@@ -31,8 +32,8 @@ _LEVEL_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
 
 @dataclass(frozen=True)
 class QuadrotorConfig:
-    dt_s: float = 0.04                 # planner period, rmp_dl planner.dt
-    physics_dt_s: float = 0.002        # 500 Hz physics and control (scenes.mjcf timestep)
+    dt_s: float = PLANNER_DT_S         # planner period, rmp_dl planner.dt
+    physics_dt_s: float = PHYSICS_DT_S  # 500 Hz physics and control (the scene's MuJoCo timestep)
     mass_kg: float = 1.325             # Menagerie x2: 4 x 0.25 rotors + 0.325 body
     inertia_kgm2: tuple[float, float, float] = (0.0367, 0.0254, 0.0605)  # Menagerie x2, diagonal
     rotor_xy_m: tuple[tuple[float, float], ...] = ((-0.14, -0.18), (-0.14, 0.18), (0.14, 0.18), (0.14, -0.18))
