@@ -1,7 +1,12 @@
 """The closed loop: sense -> plan -> act -> log, one episode.
 
 Success, collision and timeout follow the paper's code (ethz-asl/rmp_dl): success within 0.30 m of
-the goal, failure on collision, timeout after 1000 planner steps of 0.04 s.
+the goal, failure on collision, timeout after ``max_steps`` planner steps of 0.04 s. rmp_dl's
+evaluation runs the default ``general_config.yml`` (``max_length: 2000``); its training config has
+1000, which every figure committed before the transfer study used (their scripts pass
+``--max-steps 1000``). Long routes (a 40 m building) can scale the budget with the route:
+``steps_per_geodesic_m`` > 0 gives ``max(max_steps, ceil(steps_per_geodesic_m * geodesic start-goal
+distance))`` steps.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ class Outcome(enum.StrEnum):
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    max_steps: int = 1000            # rmp_dl: 1000 planner steps
+    max_steps: int = 2000            # rmp_dl configs/default general_config.yml planner.max_length
+    steps_per_geodesic_m: float = 0.0  # > 0: budget grows with the route (about 50 steps/m at 0.5 m/s)
     goal_tolerance_m: float = 0.30   # rmp_dl: success radius
     log_rays_every: int = 1          # decimation of the heavy /rays topic
     log_trajectory_every: int = 5
@@ -91,16 +97,29 @@ def _log_step(logger: EpisodeLogger, k: int, cfg: EpisodeConfig, obs: Observatio
     logger.log_metrics(t, metrics)
 
 
+def step_budget(cfg: EpisodeConfig, scene: Scene, start_m: np.ndarray, goal_m: np.ndarray,
+                geodesic: GeodesicField | None) -> int:
+    """Planner steps before a timeout: ``cfg.max_steps``, or more on a long route (module docstring)."""
+    if cfg.steps_per_geodesic_m <= 0:
+        return cfg.max_steps
+    field = geodesic if geodesic is not None else scene.geodesic(goal_m)
+    route_m = float(field.distance(start_m[None])[0])
+    if not np.isfinite(route_m):
+        return cfg.max_steps
+    return max(cfg.max_steps, int(np.ceil(cfg.steps_per_geodesic_m * route_m)))
+
+
 def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySensor, start_m, goal_m,
                 cfg: EpisodeConfig = EpisodeConfig(), rng: np.random.Generator | None = None,
                 logger: EpisodeLogger | None = None, geodesic: GeodesicField | None = None) -> EpisodeResult:
     """Fly one episode from ``start_m`` to ``goal_m`` (3,) m and report what happened."""
     goal = np.asarray(goal_m, float)
+    max_steps = step_budget(cfg, scene, np.asarray(start_m, float), goal, geodesic)
     state = vehicle.reset(np.asarray(start_m, float))
     planner.reset(scene, goal, geodesic=geodesic)
     path, query, clearances = [state.position_m.copy()], [], []
     outcome, series = Outcome.TIMEOUT, {}
-    for k in range(cfg.max_steps):
+    for k in range(max_steps):
         obs, ray_origin = _observe(sensor, vehicle, state, rng)
         plan = planner.step(obs)
         state = vehicle.step(plan.accel_mps2)
@@ -119,7 +138,7 @@ def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySen
             metrics = {"step": k, "query_time_ms": 1e3 * plan.query_s, "clearance_m": clearances[-1],
                        "speed_mps": float(np.linalg.norm(state.velocity_mps)),
                        "goal_distance_m": float(np.linalg.norm(state.position_m - goal)),
-                       "outcome": outcome.value if done or k == cfg.max_steps - 1 else "running"}
+                       "outcome": outcome.value if done or k == max_steps - 1 else "running"}
             _log_step(logger, k, cfg, obs, ray_origin, plan, state, path, metrics)
         if done:
             break

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/../.."
 mkdir -p runs/repeat_check
 for p in ${PLANNERS:-baseline ffn_int8 rnn_int8}; do
   new="runs/repeat_check/sb120_random_${p}_pointmass.csv"
-  python -m sim.evaluate --world sphere_box:120 --planner "$p" --dynamics pointmass --protocol random \
+  python -m sim.evaluate --max-steps 1000 --world sphere_box:120 --planner "$p" --dynamics pointmass --protocol random \
     --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "$new" > /dev/null
   python - "results/closed_loop/sb120_random_${p}_pointmass.csv" "$new" "$p" <<'PY'
 import csv, sys

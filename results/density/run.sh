@@ -19,7 +19,7 @@ PLANNERS="${PLANNERS:-baseline expert ffn rnn}"
 for p in $PLANNERS; do
   case "$p" in baseline|expert|rrt_star|chomp) ;; *) [ -f "planner/weights/$p.pt" ] || continue ;; esac
   for n in ${COUNTS:-$default_counts}; do
-    python -m sim.evaluate --world "$KIND:$n" --planner "$p" --protocol fixed --runs "$RUNS" \
+    python -m sim.evaluate --max-steps 1000 --world "$KIND:$n" --planner "$p" --protocol fixed --runs "$RUNS" \
       --jobs "${JOBS:-2}" --out "results/density/${KIND}_${n}_fixed_${p}.csv"
   done
 done

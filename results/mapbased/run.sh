@@ -12,7 +12,7 @@ cd "$(dirname "$0")/../.."
 tag_of() { local t="${1/sphere_box:/sb}"; echo "${t/planes:/planes}"; }
 for w in ${WORLDS:-sphere_box:120 planes:50}; do
   for p in ${PLANNERS:-rrt_star chomp}; do
-    python -m sim.evaluate --world "$w" --planner "$p" --dynamics pointmass --protocol random \
+    python -m sim.evaluate --max-steps 1000 --world "$w" --planner "$p" --dynamics pointmass --protocol random \
       --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/mapbased/$(tag_of "$w")_random_${p}_pointmass.csv"
   done
 done

@@ -11,7 +11,7 @@ PLANNERS="${PLANNERS:-baseline ffn rnn}"
 for s in ${NOISES:-0.3 0.1 0.2}; do
   for p in $PLANNERS; do
     case "$p" in baseline|expert) ;; *) [ -f "planner/weights/$p.pt" ] || continue ;; esac
-    python -m sim.evaluate --world sphere_box:120 --planner "$p" --dynamics pointmass --protocol random \
+    python -m sim.evaluate --max-steps 1000 --world sphere_box:120 --planner "$p" --dynamics pointmass --protocol random \
       --noise "$s" --runs "${RUNS:-100}" --seed 0 --jobs "${JOBS:-2}" --out "results/noise/sb120_random_${p}_noise${s}.csv"
   done
 done

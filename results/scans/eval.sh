@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 for w in ${WORLDS:-sun3d bundlefusion_apt0}; do
   for p in ${PLANNERS:-baseline ffn rnn sffn}; do
-    python -m sim.evaluate --world "$w" --planner "$p" --dynamics pointmass --protocol random \
+    python -m sim.evaluate --max-steps 1000 --world "$w" --planner "$p" --dynamics pointmass --protocol random \
       --runs "${RUNS:-100}" --seed 0 --jobs "${JOBS:-2}" --out "results/scans/eval_${w}_${p}_pointmass.csv"
   done
 done

@@ -11,7 +11,7 @@ for w in sun3d bundlefusion_apt0; do
     for d in pointmass quadrotor; do
       for s in ${SEEDS:-0 1 2}; do
         log="runs/scans/$w-$p-$d-s$s.mcap"
-        python -m sim.run --world "$w" --planner "$p" --dynamics "$d" --seed "$s" --log "$log" --force \
+        python -m sim.run --max-steps 1000 --world "$w" --planner "$p" --dynamics "$d" --seed "$s" --log "$log" --force \
           | tail -n 1 >> "$out"
         python -m sim.inspect "$log" --json >> results/scans/inspect.jsonl
       done

@@ -7,9 +7,9 @@
 # Needs SCAN_DATA_DIR for a first load of each scan.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-python -m sim.run --world bundlefusion_apt0 --planner ffn --protocol random --seed 0 --episode 1 \
+python -m sim.run --max-steps 1000 --world bundlefusion_apt0 --planner ffn --protocol random --seed 0 --episode 1 \
   --log runs/bf_trap_ffn_e1.mcap --force
 python -m sim.inspect runs/bf_trap_ffn_e1.mcap --plot results/scans/bf_trap_ffn_e1.png
-python -m sim.run --world sun3d --planner rnn --protocol random --seed 0 --episode 2 \
+python -m sim.run --max-steps 1000 --world sun3d --planner rnn --protocol random --seed 0 --episode 2 \
   --log runs/sun3d_rnn_e2.mcap --force
 python -m sim.inspect runs/sun3d_rnn_e2.mcap --plot results/scans/sun3d_rnn_e2.png

@@ -31,7 +31,6 @@ from sim.config import RunConfig, resolve_config
 from sim.configtree import ConfigError, diff_keys
 from sim.eval.flight import episode_of, fly, result_record
 from sim.eval.stats import success_summary
-from sim.loop import EpisodeConfig
 from sim.sensing.rays import SensorConfig
 
 COLUMNS = ("world", "planner", "weights", "dynamics", "protocol", "seed", "noise_std", "n_rays", "max_steps",
@@ -40,8 +39,9 @@ COLUMNS = ("world", "planner", "weights", "dynamics", "protocol", "seed", "noise
            "path_length_m", "min_clearance_m", "query_ms_mean", "query_ms_p95", "query_ms_max", "wall_s")
 # settings columns of files older than config_hash; a file written before a column existed ran
 # with these defaults
+LEGACY_MAX_STEPS = 1000  # the step limit of every file written before its column (rmp_dl's training config)
 SETTING_DEFAULTS = {"weights": "", "noise_std": str(SensorConfig().noise_std),
-                    "n_rays": str(SensorConfig().n_rays), "max_steps": str(EpisodeConfig().max_steps),
+                    "n_rays": str(SensorConfig().n_rays), "max_steps": str(LEGACY_MAX_STEPS),
                     "config_hash": ""}
 # what an episode can fail on for a reason the user can act on: one line, not a traceback
 EXPECTED_ERRORS = (SamplingError, ScanDataError, WorldSpecError, CheckpointError, ConfigError,
