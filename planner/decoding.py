@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit
 
 from planner.npnet import kth_largest
+from scenes.constants import TOP_K
 
 DECODE_MODES = ("topk", "modes")
 
@@ -39,7 +40,7 @@ DECODE_MODES = ("topk", "modes")
 class DecodeConfig:
     """How ``LearnedDirection`` turns the network's distribution into a direction."""
 
-    top_k: int = 50                   # rmp_dl max_sum50_decoder: the k most probable directions
+    top_k: int = TOP_K                # rmp_dl max_sum50_decoder: the k most probable directions
     mode: str = "topk"                # 'topk': their weighted mean (rmp_dl); 'modes': mode selection
     cluster_angle_deg: float = 45.0   # a top-k direction within this angle of a mode's seed joins it;
     #                                   one mode's top-50 spans a ~26° cap of the 1024 directions
@@ -61,7 +62,8 @@ class DecodeConfig:
             if not 0.0 < v < 90.0:  # below 90°: every member leans towards its seed, so a mean exists
                 raise ValueError(f"DecodeConfig.{name} must be in (0, 90) degrees, got {v!r}")
         if not (math.isfinite(self.switch_margin) and self.switch_margin >= 1.0):
-            raise ValueError(f"DecodeConfig.switch_margin must be a finite ratio >= 1, got {self.switch_margin!r}")
+            raise ValueError(f"DecodeConfig.switch_margin must be a finite ratio >= 1, "
+                             f"got {self.switch_margin!r}")
         if not 0.0 <= self.min_mode_mass < 1.0:
             raise ValueError(f"DecodeConfig.min_mode_mass must be in [0, 1), got {self.min_mode_mass!r}")
 

@@ -1,5 +1,8 @@
 """The learned planners ``ffn``, ``sffn`` and ``rnn``: the RMP planner with a network's direction.
 
+``ffn_modes`` and ``rnn_modes`` fly the same weights with mode selection instead of the top-k mean
+(``planner.decoding``, issue 12 §4), so their episodes pair with ``ffn``/``rnn``'s.
+
 Each is ``RmpPlanner(name, LearnedDirection(model))`` with the baseline's raycasting obstacle
 policy (Meijer et al.: the learned goal policy replaces only the goal direction). Weights ship in
 ``planner/weights/<name>.pt`` (model cards beside them); ``$PLANNER_WEIGHTS_DIR`` overrides the
@@ -17,6 +20,7 @@ import torch
 from threadpoolctl import threadpool_limits
 
 from planner.checkpoint import load_model
+from planner.decoding import DEFAULT_DECODE, MODES_DECODE, DecodeConfig
 from planner.networks import ARCHS, LearnedDirection
 from planner.policies import DEFAULT_GOAL, DEFAULT_OBSTACLE, GoalConfig, ObstacleConfig
 from planner.reactive import RmpPlanner
@@ -53,12 +57,15 @@ def limit_threads(n: int) -> None:
     threadpool_limits(n, user_api="blas")
 
 
-def planner_label(name: str, engine: str) -> str:
-    """Registry name of network ``name`` through ``engine``: ``ffn`` (float32 NumPy), ``ffn_int8``..."""
-    return name if engine == "numpy" else f"{name}_{engine}"
+def planner_label(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE) -> str:
+    """Registry name of network ``name`` through ``engine``: ``ffn`` (float32 NumPy), ``ffn_int8``...,
+    with ``_modes`` appended under mode selection (``ffn_modes``)."""
+    label = name if engine == "numpy" else f"{name}_{engine}"
+    return label if decode.mode == "topk" else f"{label}_{decode.mode}"
 
 
-def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_k: int | None = None,
+def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
+                    decode: DecodeConfig = DEFAULT_DECODE,
                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
                     rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
                     engine: str = "numpy") -> RmpPlanner:
@@ -68,22 +75,26 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None, top_
     several episodes run side by side, so by default this limits the process's torch and BLAS threads
     to 1 (the paper's single-thread query); ``threads=None`` leaves them alone. ``engine`` picks
     the query path (``LearnedDirection``): ``"numpy"`` (default: float32, the shipped results),
-    ``"int8"`` (int8 weights, the ``<name>_int8`` planners) or ``"torch"``.
+    ``"int8"`` (int8 weights, the ``<name>_int8`` planners) or ``"torch"``. ``decode`` turns the
+    network's distribution into the direction (``planner.decoding``: rmp_dl's top-50 mean by default).
     """
     if threads is not None:
         limit_threads(threads)
     model, _ = load_model(checkpoint or weights_path(name), expect_arch=name)
-    return RmpPlanner(planner_label(name, engine), LearnedDirection(model, top_k, engine),
+    return RmpPlanner(planner_label(name, engine, decode), LearnedDirection(model, decode, engine),
                       obstacle=obstacle, goal=goal, rmp=rmp)
 
 
-def _register(name: str, engine: str) -> None:
-    """Planner ``name`` (float32) or ``name_int8``: the same shipped weights, another query path."""
-    register(planner_label(name, engine), available=lambda: weights_path(name).is_file(),
+def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE) -> None:
+    """Planner ``name`` (float32), ``name_int8`` or ``name_modes``: the same shipped weights (same
+    identity), another query path or decoding."""
+    register(planner_label(name, engine, decode), available=lambda: weights_path(name).is_file(),
              identity=lambda: weights_id(name))(
-        lambda **overrides: learned_planner(name, **({"engine": engine} | overrides)))
+        functools.partial(learned_planner, name, engine=engine, decode=decode))
 
 
 for _name in ARCHS:
     _register(_name, "numpy")
     _register(_name, "int8")
+for _name in ("ffn", "rnn"):
+    _register(_name, "numpy", MODES_DECODE)

@@ -27,8 +27,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from planner.base import DistributionOutput, PlanOutput, ScalarOutput
+from planner.base import DistributionOutput, PlanOutput, ScalarOutput, VectorOutput
+from planner.decoding import DEFAULT_DECODE, DecodeConfig, ModeChoice, ModeDecoder
 from planner.npnet import NpState, NumpyNet
+from scenes.constants import N_RAYS, RAY_RANGE_M, TOP_K
 
 ARCHS = ("ffn", "sffn", "rnn")
 LstmState = tuple[torch.Tensor, torch.Tensor]  # (h, c), each (1, B, hidden)
@@ -39,8 +41,8 @@ class NetworkConfig:
     """Layer widths and input/output conventions. Defaults: the paper's FFN (rmp_dl ffn.yml)."""
 
     arch: str = "ffn"                                      # 'ffn' | 'sffn' | 'rnn'
-    n_rays: int = 1024                                     # rays in = Halton directions out
-    max_range_m: float = 10.0                              # L: ray scaling and the goal-distance knee
+    n_rays: int = N_RAYS                                   # rays in = Halton directions out
+    max_range_m: float = RAY_RANGE_M                       # L: ray scaling and the goal-distance knee
     ray_layers: tuple[int, ...] = (1024, 256, 128, 64)     # shared_ray_encoder [1024, 1024, 256, 128, 64]
     goal_layers: tuple[int, ...] = (32, 64)                # statenetwork layer_sizes
     bottleneck_layers: tuple[int, ...] = (256, 256, 256, 256)  # combined_network layer_sizes
@@ -48,7 +50,7 @@ class NetworkConfig:
     lstm_after: int = 2                                    # LSTM (rnn) after this many bottleneck layers
     lstm_hidden: int = 256                                 # rnn: LSTM(256, 256), residual
     leaky_slope: float = 0.01                              # nn.LeakyReLU default
-    top_k: int = 50                                        # max_sum50_decoder
+    top_k: int = TOP_K                                     # max_sum50_decoder
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
@@ -219,20 +221,18 @@ class HaltonDirectionNet(nn.Module):
         return decode_topk(logits, self.directions, k or self.cfg.top_k)
 
 
-def build_network(cfg: NetworkConfig, directions) -> HaltonDirectionNet:
-    return HaltonDirectionNet(cfg, directions)
-
-
 # ---------------------------------------------------------------------------------------------
 # Closed-loop use
 # ---------------------------------------------------------------------------------------------
 
 class DirectionStep(NamedTuple):
-    """One closed-loop query: unit ``direction`` (3,), ``probs`` (n,), ``lstm_influence`` or None."""
+    """One closed-loop query: unit ``direction`` (3,), ``probs`` (n,), ``lstm_influence`` or None,
+    and with ``DecodeConfig(mode="modes")`` the ``ModeChoice`` the direction is (else None)."""
 
     direction: np.ndarray
     probs: np.ndarray
     lstm_influence: float | None
+    mode: ModeChoice | None = None
 
 
 def _quant_net(model: HaltonDirectionNet) -> NumpyNet:
@@ -250,25 +250,37 @@ class LearnedDirection:
     runs ``planner.npnet.NumpyNet``, a copy of the weights held to PyTorch's outputs by the tests
     and several times faster at batch 1; ``"int8"`` runs ``planner.qnet.QuantNet`` (int8 weights,
     float32 activations, compiled: faster again, directions within a few degrees of float32);
-    ``"torch"`` runs the module itself (on its device).
+    ``"torch"`` runs the module itself (on its device). ``decode`` (``planner.decoding``) turns the
+    distribution into the direction: rmp_dl's top-k mean (default) or mode selection, whose
+    previous choice is per-episode state too.
     """
 
     needs_geodesic = False
     ENGINES = ("numpy", "int8", "torch")
 
-    def __init__(self, model: HaltonDirectionNet, top_k: int | None = None, engine: str = "numpy"):
+    def __init__(self, model: HaltonDirectionNet, decode: DecodeConfig = DEFAULT_DECODE,
+                 engine: str = "numpy"):
         if engine not in self.ENGINES:
             raise ValueError(f"engine must be one of {self.ENGINES}, got {engine!r}")
+        if not isinstance(decode, DecodeConfig):
+            raise TypeError(f"LearnedDirection: decode must be a DecodeConfig, got {decode!r}")
+        if decode.top_k > model.cfg.n_rays:
+            raise ValueError(f"DecodeConfig.top_k={decode.top_k} exceeds the network's "
+                             f"{model.cfg.n_rays} directions")
         self.model = model.eval()
-        self.top_k = top_k or model.cfg.top_k
+        self.decode_cfg, self.top_k = decode, decode.top_k
         self.engine = engine
         self._np = NumpyNet(model) if engine == "numpy" else _quant_net(model) if engine == "int8" else None
+        self._modes = None if decode.mode == "topk" else \
+            ModeDecoder(decode, model.directions.detach().cpu().numpy().astype(np.float64))
         self._state: LstmState | NpState | None = None
         self._dirs_checked = False
 
     def reset(self, scene=None, goal_m=None, geodesic=None) -> None:
         self._state = None
         self._dirs_checked = False
+        if self._modes is not None:
+            self._modes.reset()
 
     def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> DirectionStep:
         """``rays_m`` (n,) metres along the Halton directions (inf = no hit); ``rel_goal_m`` (3,)."""
@@ -276,8 +288,15 @@ class LearnedDirection:
             out = self._np.step(rays_m, rel_goal_m, self._state)
             self._state = out.state
             direction, probs = self._np.decode(out.logits, self.top_k)
-            return DirectionStep(direction, probs, out.lstm_influence)
-        return self._torch_step(rays_m, rel_goal_m)
+            return self._by_mode(DirectionStep(direction, probs, out.lstm_influence))
+        return self._by_mode(self._torch_step(rays_m, rel_goal_m))
+
+    def _by_mode(self, s: DirectionStep) -> DirectionStep:
+        """With mode selection, the step's direction is its chosen mode's; top-k: ``s`` itself."""
+        if self._modes is None:
+            return s
+        choice = self._modes.decode(s.probs)
+        return s._replace(direction=choice.direction, mode=choice)
 
     @torch.inference_mode()
     def _torch_step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> DirectionStep:
@@ -291,13 +310,19 @@ class LearnedDirection:
         return DirectionStep(direction[0].cpu().numpy().astype(np.float64), probs[0].cpu().numpy(), infl)
 
     def direction(self, obs, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[PlanOutput, ...]]:
-        """(unit direction (3,), outputs ``output``, the distribution over the ray directions, [+ ``lstm_influence``])."""
+        """(unit direction (3,), outputs): ``output``, the distribution over the ray directions,
+        [+ ``lstm_influence``] [+ with mode selection: ``mode_direction``, ``mode_count``,
+        ``mode_switch`` (0/1)]."""
         if not self._dirs_checked:
-            self._check_dirs(np.asarray(obs.ray_dirs))
+            self._check_dirs(np.asarray(obs.ray_dirs), obs.max_range_m)
         s = self.step(obs.ray_distance_m, np.asarray(goal_m, float) - obs.position_m)
         outputs: tuple[PlanOutput, ...] = (DistributionOutput("output", obs.ray_dirs, s.probs),)
         if s.lstm_influence is not None:
             outputs += (ScalarOutput("lstm_influence", float(s.lstm_influence)),)
+        if s.mode is not None:
+            outputs += (VectorOutput("mode_direction", s.mode.direction),
+                        ScalarOutput("mode_count", float(s.mode.n_modes)),
+                        ScalarOutput("mode_switch", float(s.mode.switched)))
         return s.direction, outputs
 
     def memory_bytes(self) -> int:
@@ -306,7 +331,11 @@ class LearnedDirection:
             return self._np.weight_bytes()
         return sum(p.numel() * p.element_size() for p in self.model.parameters())
 
-    def _check_dirs(self, ray_dirs: np.ndarray) -> None:
+    def _check_dirs(self, ray_dirs: np.ndarray, max_range_m: float) -> None:
+        """The observation is what the network was trained on: its Halton directions and its L."""
+        if abs(max_range_m - self.model.cfg.max_range_m) > 1e-9:
+            raise ValueError(f"LearnedDirection: the sensor's range is {max_range_m} m, the network was "
+                             f"trained with L = {self.model.cfg.max_range_m} m (set sensor.max_range_m)")
         ref = self.model.directions.cpu().numpy()
         if ray_dirs.shape != ref.shape or not np.allclose(ray_dirs, ref, atol=1e-5):
             raise ValueError(f"LearnedDirection: observation rays {ray_dirs.shape} are not the network's "
