@@ -65,7 +65,7 @@ def planner_label(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE)
 
 
 def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
-                    decode: DecodeConfig = DEFAULT_DECODE,
+                    decode: DecodeConfig = DEFAULT_DECODE, arch: str | None = None,
                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
                     rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
                     engine: str = "numpy") -> RmpPlanner:
@@ -77,24 +77,32 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
     the query path (``LearnedDirection``): ``"numpy"`` (default: float32, the shipped results),
     ``"int8"`` (int8 weights, the ``<name>_int8`` planners) or ``"torch"``. ``decode`` turns the
     network's distribution into the direction (``planner.decoding``: rmp_dl's top-50 mean by default).
+    ``arch`` is the network type when ``name`` names other weights of it (``NAMED_WEIGHTS``).
     """
     if threads is not None:
         limit_threads(threads)
-    model, _ = load_model(checkpoint or weights_path(name), expect_arch=name)
+    model, _ = load_model(checkpoint or weights_path(name), expect_arch=arch or name)
     return RmpPlanner(planner_label(name, engine, decode), LearnedDirection(model, decode, engine),
                       obstacle=obstacle, goal=goal, rmp=rmp)
 
 
-def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE) -> None:
+def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE, arch: str | None = None) -> None:
     """Planner ``name`` (float32), ``name_int8`` or ``name_modes``: the same shipped weights (same
     identity), another query path or decoding."""
     register(planner_label(name, engine, decode), available=lambda: weights_path(name).is_file(),
              identity=lambda: weights_id(name))(
-        functools.partial(learned_planner, name, engine=engine, decode=decode))
+        functools.partial(learned_planner, name, engine=engine, decode=decode, arch=arch or name))
 
+
+# Other shipped weights of the same architectures, each its own planner (and ``<name>_modes``), so
+# that old and new weights fly the same episodes and pair episode by episode: name -> architecture.
+NAMED_WEIGHTS = {"ffn_bgeo": "ffn", "ffn_bclr": "ffn"}
 
 for _name in ARCHS:
     _register(_name, "numpy")
     _register(_name, "int8")
 for _name in ("ffn", "rnn"):
     _register(_name, "numpy", MODES_DECODE)
+for _name, _arch in NAMED_WEIGHTS.items():
+    _register(_name, "numpy", arch=_arch)
+    _register(_name, "numpy", MODES_DECODE, arch=_arch)

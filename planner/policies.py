@@ -10,7 +10,7 @@ All vectors are world frame; distances m, velocities m/s, accelerations m/s².
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -27,6 +27,17 @@ IDENTITY3 = np.eye(3)
 IDENTITY3.flags.writeable = False
 
 
+def check_finite_fields(cfg, positive: tuple[str, ...] = ()) -> None:
+    """Every float field of ``cfg`` finite and >= 0, those in ``positive`` > 0; else ``ValueError``."""
+    for f in fields(cfg):
+        v = getattr(cfg, f.name)
+        if not isinstance(v, float | int):
+            continue
+        if not (np.isfinite(v) and v >= 0 and (v > 0 or f.name not in positive)):
+            raise ValueError(f"{type(cfg).__name__}.{f.name} must be finite and "
+                             f"{'> 0' if f.name in positive else '>= 0'}, got {v}")
+
+
 @dataclass(frozen=True)
 class ObstacleConfig:
     """Raycasting obstacle policy gains; defaults = rmp_dl ``general_config.yml``
@@ -39,6 +50,9 @@ class ObstacleConfig:
     eps_damp: float = 0.1     # ε_damp, keeps α_damp finite at contact
     c_soft: float = 0.2       # soft-norm constant c_softmax_obstacle (m/s²)
     radius_m: float = 2.4     # r: rays hitting at d ≥ r are ignored; w(r) = 0
+
+    def __post_init__(self) -> None:
+        check_finite_fields(self, positive=("nu_rep_m", "nu_damp_m", "eps_damp", "c_soft", "radius_m"))
 
 
 DEFAULT_OBSTACLE = ObstacleConfig()
@@ -54,6 +68,9 @@ class GoalConfig:
     beta: float = 15.0             # velocity damping β (1/s)
     c_soft: float = 0.2            # soft-norm constant c_softmax (m)
     direct_radius_m: float = 0.4   # within this of the goal, guided policies use x_g − x (rmp_dl)
+
+    def __post_init__(self) -> None:
+        check_finite_fields(self, positive=("c_soft",))
 
 
 DEFAULT_GOAL = GoalConfig()
@@ -239,8 +256,8 @@ class DirectionSource(Protocol):
 
     ``needs_geodesic``: the planner passes a ``GeodesicField`` to ``reset`` (computing it if
     needed) only when True. ``direction`` returns ŷ (3,) (unit, or zero when undefined) and typed
-    outputs for the log (``PlanStep.outputs``, ``planner.base.PlanOutput``). It is called every step, also near the goal, so stateful
-    sources (RNN) keep their state in sync.
+    outputs for the log (``PlanStep.outputs``, ``planner.base.PlanOutput``). It is called every
+    step, also near the goal, so stateful sources (RNN) keep their state in sync.
     """
 
     needs_geodesic: bool

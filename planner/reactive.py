@@ -1,7 +1,8 @@
 """Reactive RMP planners: raycasting obstacle avoidance + a (guided) goal policy.
 
 ``RmpPlanner`` is the one planner class: the baseline (Pantic et al. ICRA 2023) uses a straight
-line to the goal, the expert (Meijer et al.) the privileged geodesic direction, and the learned
+line to the goal, the expert (Meijer et al.) the privileged geodesic direction, ``expert_clearance``
+the privileged clearance-field direction (issue 12 §3: progress towards open space), and the learned
 planners (``planner.learned``) a network's direction, all through a ``DirectionSource``. Per step:
 ``accel = (A_obs + I)⁺ (Σ A_i f_i + f_goal)`` (rmp_dl: avoidance and goal RMPs summed).
 """
@@ -14,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.base import Observation, PlanStep, PolicyTerm
+from planner.base import Observation, PlanStep, PolicyTerm, VectorOutput
 from planner.policies import (
     DEFAULT_GOAL,
     DEFAULT_OBSTACLE,
@@ -33,7 +34,7 @@ from planner.registry import register
 from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
 
 if TYPE_CHECKING:
-    from scenes.fields import GeodesicField
+    from scenes.fields import ClearanceFieldConfig, GeodesicField
     from scenes.scene import Scene
 
 GOAL_MATCH_TOL_M = 1e-6  # a passed geodesic field must have been computed for this goal
@@ -128,3 +129,36 @@ def expert_planner(obstacle: ObstacleConfig = EXPERT_OBSTACLE, goal: GoalConfig 
                    rmp: RmpConfig = DEFAULT_RMP) -> RmpPlanner:
     """Privileged expert: geodesic-guided goal policy + its own avoidance gains (rmp_dl)."""
     return RmpPlanner("expert", GeodesicDirection(), obstacle, goal, rmp)
+
+
+class ClearanceDirection(GeodesicDirection):
+    """ŷ = clearance-field direction at x (``scenes.fields.compute_clearance`` on the scene's ESDF,
+    computed at ``reset``; privileged: the clearance label's oracle in closed loop); output
+    ``clearance_direction``."""
+
+    needs_geodesic = False  # it computes its own field from the scene
+
+    def __init__(self, clearance: ClearanceFieldConfig | None = None) -> None:
+        super().__init__()
+        self.clearance = clearance  # None: scenes.fields.DEFAULT_CLEARANCE
+
+    def reset(self, scene, goal_m, geodesic) -> None:
+        from scenes.fields import DEFAULT_CLEARANCE, compute_clearance
+
+        if scene is None:
+            raise ValueError("expert_clearance needs the scene (its ESDF) to compute its field")
+        field = compute_clearance(scene.esdf, goal_m, scene.field_cfg, self.clearance or DEFAULT_CLEARANCE)
+        super().reset(scene, goal_m, field)
+
+    def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[VectorOutput, ...]]:
+        y, _ = super().direction(obs, goal_m)
+        return y, (VectorOutput("clearance_direction", y),)
+
+
+@register("expert_clearance")
+def expert_clearance_planner(obstacle: ObstacleConfig = EXPERT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
+                             rmp: RmpConfig = DEFAULT_RMP,
+                             clearance: ClearanceFieldConfig | None = None) -> RmpPlanner:
+    """Privileged expert on the clearance field (prefers wide openings to the shortest path); the
+    expert's avoidance gains."""
+    return RmpPlanner("expert_clearance", ClearanceDirection(clearance), obstacle, goal, rmp)

@@ -1,10 +1,14 @@
-"""Distance fields on a regular grid: the ESDF and the geodesic (travel-time) field.
+"""Distance fields on a regular grid: the ESDF, the geodesic and the clearance (travel-time) fields.
 
-Both follow the paper's code (ethz-asl/rmp_dl): a 0.1 m grid, ``skfmm.travel_time`` with speed 1 in
-free space and 0 inside (optionally inflated) obstacles, a goal zero contour of 0.2 m radius, first
-order. Grid cell ``[i, j, k]`` has its centre at ``origin_m + (i, j, k) * voxel_m`` (world frame).
+The geodesic field follows the paper's code (ethz-asl/rmp_dl): a 0.1 m grid, ``skfmm.travel_time``
+with speed 1 in free space and 0 inside (optionally inflated) obstacles, a goal zero contour of
+0.2 m radius, first order. Grid cell ``[i, j, k]`` has its centre at ``origin_m + (i, j, k) * voxel_m``
+(world frame).
 
-The geodesic field is privileged: it uses the full map and serves only the expert and training.
+The clearance field (issue 12 §3) is the same FMM with a speed that falls near obstacles
+(``clearance_speed``), so its direction prefers progress through open space to the shortest path
+through a narrow opening. Both are privileged: they use the full map and serve only the experts and
+training.
 """
 
 from __future__ import annotations
@@ -32,6 +36,34 @@ class FieldConfig:
 
 
 DEFAULT_FIELD = FieldConfig()
+
+
+@dataclass(frozen=True)
+class ClearanceFieldConfig:
+    """Speed map of the clearance field: ``speed = clip(esdf_m / saturation_m, min_speed, 1)``.
+
+    Unitless speed (1 = the geodesic field's speed) as a function of the ESDF (m, the geometric one,
+    not inflated by ``FieldConfig.inflation_m``): 1 at a clearance of ``saturation_m`` or more,
+    falling linearly towards obstacles, never below ``min_speed`` (so every free node stays reachable).
+    With the defaults an opening narrower than 1 m costs extra (a node 0.2 m from a surface costs 2.5
+    times its length, one at the 0.05 m surface-closure layer 10 times), while the middle 1.5-2 m of
+    a 2.5-3 m storey keeps full speed. (With 1.0 m, the expert avoidance's repulsion length, floor
+    and ceiling alone slow nearly all of a storey: in an open ``traps`` hall (one world, 1024 positions)
+    the clearance label then turns a median 37 degrees from the geodesic one, mostly vertically,
+    against 15 degrees at 0.5 m.)
+    """
+
+    saturation_m: float = 0.5   # clearance (m) beyond which the speed is 1 (the geodesic field's)
+    min_speed: float = 0.1      # floor of the speed, at clearances <= min_speed * saturation_m
+
+    def __post_init__(self) -> None:
+        if not self.saturation_m > 0:
+            raise ValueError(f"saturation_m must be > 0, got {self.saturation_m}")
+        if not 0 < self.min_speed <= 1:
+            raise ValueError(f"min_speed must be in (0, 1], got {self.min_speed}")
+
+
+DEFAULT_CLEARANCE = ClearanceFieldConfig()
 
 
 @dataclass(frozen=True, eq=False)
@@ -223,16 +255,22 @@ def geodesic_blocked(esdf: Esdf, cfg: FieldConfig = DEFAULT_FIELD) -> np.ndarray
     return esdf.distance_m <= cfg.inflation_m + cfg.surface_closure_vox * esdf.grid.voxel_m
 
 
-def compute_geodesic(esdf: Esdf, goal_m, cfg: FieldConfig = DEFAULT_FIELD) -> GeodesicField:
-    """Geodesic field to ``goal_m`` (3,) with ``skfmm.travel_time`` (speed 1 free, 0 obstacles)."""
-    grid = esdf.grid
-    goal = np.asarray(goal_m, dtype=float)
-    obstacle = geodesic_blocked(esdf, cfg)
+def _goal_contour(grid: Grid, goal: np.ndarray, cfg: FieldConfig) -> np.ndarray:
+    """Level set (nx, ny, nz) of the goal ball of ``cfg.goal_radius_m``: negative inside; at least
+    the goal's nearest cell is inside."""
     phi = np.linalg.norm(grid.centers() - goal, axis=-1) - cfg.goal_radius_m
     if not (phi < 0).any():  # the goal contour must cover at least one cell
         phi[tuple(np.clip(np.round(grid.to_index(goal)[0]).astype(int), 0, np.asarray(grid.shape) - 1))] = -1
-    phi = np.ma.MaskedArray(phi, mask=obstacle)
-    speed = np.ones(grid.shape)
+    return phi
+
+
+def _travel_time_field(esdf: Esdf, goal_m, cfg: FieldConfig, speed: np.ndarray) -> GeodesicField:
+    """``skfmm.travel_time`` (s at the given unitless ``speed`` (nx, ny, nz) > 0, i.e. metres of
+    equivalent length) from the goal ball through the nodes not ``geodesic_blocked``."""
+    grid = esdf.grid
+    goal = np.asarray(goal_m, dtype=float)
+    obstacle = geodesic_blocked(esdf, cfg)
+    phi = np.ma.MaskedArray(_goal_contour(grid, goal, cfg), mask=obstacle)
     if (~obstacle & (phi.data < 0)).any():
         tt = skfmm.travel_time(phi, speed, dx=grid.voxel_m, order=cfg.fmm_order)
         t = np.ma.filled(tt.astype(float), np.inf)
@@ -245,6 +283,29 @@ def compute_geodesic(esdf: Esdf, goal_m, cfg: FieldConfig = DEFAULT_FIELD) -> Ge
     norm = np.linalg.norm(grad, axis=-1, keepdims=True)
     direction = np.divide(-grad, norm, out=np.zeros_like(grad), where=norm > 1e-9)
     return GeodesicField(grid, goal, np.maximum(t, 0.0), direction)
+
+
+def compute_geodesic(esdf: Esdf, goal_m, cfg: FieldConfig = DEFAULT_FIELD) -> GeodesicField:
+    """Geodesic field to ``goal_m`` (3,) with ``skfmm.travel_time`` (speed 1 free, 0 obstacles)."""
+    return _travel_time_field(esdf, goal_m, cfg, np.ones(esdf.grid.shape))
+
+
+def clearance_speed(esdf_m: np.ndarray, cfg: ClearanceFieldConfig = DEFAULT_CLEARANCE) -> np.ndarray:
+    """Unitless FMM speed ``clip(esdf_m / saturation_m, min_speed, 1)`` of ESDF values (m); non-
+    decreasing in the ESDF."""
+    return np.clip(np.asarray(esdf_m, float) / cfg.saturation_m, cfg.min_speed, 1.0)
+
+
+def compute_clearance(esdf: Esdf, goal_m, cfg: FieldConfig = DEFAULT_FIELD,
+                      clearance: ClearanceFieldConfig = DEFAULT_CLEARANCE) -> GeodesicField:
+    """Clearance field to ``goal_m`` (3,): the geodesic field's FMM (same goal contour, same blocked
+    nodes, hence the same reachable set) at the speed ``clearance_speed(esdf)``.
+
+    ``distance_m`` is the travel time in seconds at a maximum speed of 1 m/s, i.e. metres of
+    equivalent length (>= the geodesic distance; equal where every path stays ``saturation_m`` clear);
+    ``direction`` is its unit negative gradient, usable wherever a geodesic field is.
+    """
+    return _travel_time_field(esdf, goal_m, cfg, clearance_speed(esdf.distance_m, clearance))
 
 
 def reachable_fraction(esdf: Esdf, geo: GeodesicField, cfg: FieldConfig = DEFAULT_FIELD) -> float:

@@ -1,8 +1,12 @@
-"""Random worlds as in the paper's code (ethz-asl/rmp_dl ``probabilistic_worlds.yml``).
+"""Random worlds as in the paper's code (ethz-asl/rmp_dl ``probabilistic_worlds.yml``), and the
+dispatch to the structured indoor worlds of ``scenes.structured`` (``STRUCTURED_KINDS``).
 
-Both worlds live in ``[-0.2, 10.2]^3`` m (``world_limits`` in that file), closed by boundary
+Both paper worlds live in ``[-0.2, 10.2]^3`` m (``world_limits`` in that file), closed by boundary
 walls just outside those limits. Every draw comes from ``np.random.default_rng(seed)`` (PCG64),
 so the same seed gives the same world on any machine.
+
+``MAX_COUNT`` caps the obstacle count of each generated kind, so that an absurd count is refused
+rather than left to run for hours.
 """
 
 from __future__ import annotations
@@ -12,7 +16,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from scenes.geometry import sdf_primitive
+from scenes.structured import (
+    DEFAULT_STRUCTURED,
+    STRUCTURED_KINDS,
+    StructuredConfig,
+    closing_walls,
+    generate_structured,
+)
 from scenes.world import Box, Primitive, Sphere, World
+
+__all__ = ["DEFAULT_GENERATOR", "DEFAULT_STRUCTURED", "FIXED_GOAL_M", "FIXED_START_M", "MAX_COUNT",
+           "PAPER_KINDS", "STRUCTURED_KINDS", "GeneratorConfig", "StructuredConfig", "boundary_walls",
+           "generate", "planes", "sphere_box"]
 
 
 @dataclass(frozen=True)
@@ -35,20 +50,16 @@ class GeneratorConfig:
 DEFAULT_GENERATOR = GeneratorConfig()
 FIXED_START_M = (1.0, 1.0, 1.0)  # paper protocol (a): density sweeps
 FIXED_GOAL_M = (9.0, 9.0, 9.0)
+PAPER_KINDS = ("sphere_box", "planes")
+# Largest obstacle count per kind: 2000 primitives already fill the 10 m cube several times over;
+# a 10 x 10 m floor holds far fewer than 200 furniture items; the trap hall reaches its 30 m cap at 25.
+MAX_COUNT = {"sphere_box": 2000, "planes": 2000, "rooms": 200, "rooms2": 200, "corridors": 200,
+             "traps": 25}
 
 
 def boundary_walls(lo: float, hi: float, thickness_m: float) -> tuple[Box, ...]:
     """Six slabs just outside the cube ``[lo, hi]^3`` that close the world."""
-    c, span = 0.5 * (lo + hi), (hi - lo) + 2 * thickness_m
-    walls = []
-    for axis in range(3):
-        for side in (lo - 0.5 * thickness_m, hi + 0.5 * thickness_m):
-            center = [c, c, c]
-            center[axis] = side
-            size = [span, span, span]
-            size[axis] = thickness_m
-            walls.append(Box(tuple(center), tuple(size)))
-    return tuple(walls)
+    return closing_walls((lo,) * 3, (hi,) * 3, thickness_m)
 
 
 def _keep(p: Primitive, keepout: list[np.ndarray], margin_m: float) -> bool:
@@ -78,16 +89,24 @@ _DRAW = {"sphere_box": _sphere_or_cube, "planes": _plane}
 
 
 def generate(kind: str, n: int, seed: int, start_m=None, goal_m=None,
-             cfg: GeneratorConfig = DEFAULT_GENERATOR) -> World:
-    """``n`` obstacles of ``kind`` ('sphere_box' or 'planes') drawn with ``seed``.
+             cfg: GeneratorConfig | StructuredConfig | None = None) -> World:
+    """``n`` obstacles of ``kind`` drawn with ``seed``: a paper world ('sphere_box', 'planes') or a
+    structured one (``STRUCTURED_KINDS``, where ``n`` counts clutter items or traps).
 
-    Obstacles within ``cfg.keepout_m`` of the given start/goal are skipped, not resampled, so the
-    world may hold fewer than ``n``. Every obstacle consumes the same draws whether kept or not.
+    ``cfg`` defaults to ``DEFAULT_GENERATOR`` (paper kinds) or ``DEFAULT_STRUCTURED``. Paper kinds:
+    obstacles within ``cfg.keepout_m`` of the given start/goal are skipped, not resampled, so the
+    world may hold fewer than ``n``; every obstacle consumes the same draws whether kept or not.
+    Structured kinds: clutter/traps in the keep-out are skipped, walls are never removed but drawn
+    clear of the start/goal, which must lie in the building (``scenes.structured``).
+    Raises ValueError for an unknown kind or a count outside ``0 .. MAX_COUNT[kind]``.
     """
-    if kind not in _DRAW:
-        raise ValueError(f"unknown generator {kind!r}; expected one of {sorted(_DRAW)}")
-    if n < 0:
-        raise ValueError(f"obstacle count must be >= 0, got {n}")
+    if kind not in _DRAW and kind not in STRUCTURED_KINDS:
+        raise ValueError(f"unknown generator {kind!r}; expected one of {PAPER_KINDS + STRUCTURED_KINDS}")
+    if not 0 <= n <= MAX_COUNT[kind]:
+        raise ValueError(f"{kind} obstacle count must be in 0..{MAX_COUNT[kind]}, got {n}")
+    if kind in STRUCTURED_KINDS:
+        return generate_structured(kind, n, seed, start_m, goal_m, cfg or DEFAULT_STRUCTURED)
+    cfg = cfg or DEFAULT_GENERATOR
     rng = np.random.default_rng(seed)
     keepout = [np.asarray(p, dtype=float) for p in (start_m, goal_m) if p is not None]
     prims = []

@@ -29,8 +29,17 @@ def to_dict(cfg) -> dict:
     return json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
 
 
+def _no_signed_zero(v):
+    if isinstance(v, dict):
+        return {k: _no_signed_zero(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_no_signed_zero(x) for x in v]
+    return 0.0 if isinstance(v, float) and v == 0.0 else v
+
+
 def canonical_json(tree: dict) -> str:
-    return json.dumps(tree, sort_keys=True, separators=(",", ":"), default=str)
+    """Sorted, compact JSON; -0.0 reads as 0.0 (equal configs, equal hashes)."""
+    return json.dumps(_no_signed_zero(tree), sort_keys=True, separators=(",", ":"), default=str)
 
 
 def config_hash(tree: dict) -> str:

@@ -19,7 +19,7 @@ from scenes.sampling import SamplingError
 from scenes.scans.pipeline import ScanDataError
 from sim.config import RunConfig, add_run_arguments, config_from_args
 from sim.configtree import ConfigError
-from sim.eval.flight import episode_of, fly, result_record
+from sim.eval.flight import build_planner, episode_of, fly, result_record
 
 RUNS_DIR = Path("runs")
 EXPECTED = (WorldSpecError, ScanDataError, SamplingError, CheckpointError, ConfigError, FileExistsError,
@@ -57,11 +57,12 @@ def main(argv: list[str] | None = None) -> int:
         cfg = config_from_args(args)
         if args.log is not None and args.log.exists() and not args.force:
             raise FileExistsError(f"{args.log} exists; pass --force to overwrite it")
+        planner = build_planner(cfg.planner)  # a bad checkpoint fails before the world is built
         episode = episode_of(cfg, progress=True)
         log_path = None if args.no_log else (args.log or default_log_path(cfg, episode.scene.spec.name))
         if log_path is not None:
             log_path.parent.mkdir(parents=True, exist_ok=True)
-        result = fly(cfg, episode, log_path, force=args.force)
+        result = fly(cfg, episode, log_path, force=args.force, planner=planner)
     except EXPECTED as e:
         print(f"sim.run: error: {str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__}",
               file=sys.stderr)

@@ -213,7 +213,8 @@ def _ray_clouds(path) -> list[np.ndarray]:
 
 def test_mcap_log_of_a_quadrotor_run(tmp_path, empty):
     cfg = resolve_config([("world.spec", EMPTY), ("planner.name", "baseline"),
-                          ("vehicle.dynamics", "quadrotor"), ("world.seed", 3), ("sensor.n_rays", 256), ("loop.max_steps", 40)],
+                          ("vehicle.dynamics", "quadrotor"), ("world.seed", 3), ("sensor.n_rays", 256),
+                          ("loop.max_steps", 40)],
                          RunConfig(start_m=tuple(START), goal_m=tuple(GOAL)))
     episode = make_episode(EMPTY, "random", 3, 0, start_m=START, goal_m=GOAL)
     path = tmp_path / "run.mcap"

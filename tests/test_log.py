@@ -15,8 +15,8 @@ import pytest
 from mcap.reader import make_reader
 
 from scenes.world import Box, Sphere, TriMesh, World
-from sim.logs.writer import EpisodeLogger, LoggerConfig, quat_wxyz_to_xyzw, run_metadata
 from sim.logs.reader import LogReadError, _Decoder, read_episode, read_log
+from sim.logs.writer import EpisodeLogger, LoggerConfig, quat_wxyz_to_xyzw, run_metadata
 
 ROOT = Path(__file__).resolve().parents[1]
 N_STEPS = 50

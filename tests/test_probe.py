@@ -44,7 +44,18 @@ def test_cli_prints_one_json_line_and_rejects_bad_input(tmp_path, capsys):
     assert probe.main(["--world", "no_such_world"]) == 2
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
-    assert probe.main(["--world", "sphere_box:20:0", "--checkpoint", str(bad)]) == 2
+    assert probe.main(["--world", "sphere_box:20:0", "--weights", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()     # one line per failure
     assert len(err) == 2 and all(line.startswith("training.probe: error: ") for line in err)
     assert "no_such_world" in err[0] and "bad.pt" in err[1]
+
+
+def test_weights_flag_probes_the_given_checkpoint(capsys):
+    """``--weights FILE`` (the flag every planner CLI takes) replaces ``--checkpoint``."""
+    argv = ["--world", "sphere_box:20:0", "--episodes", "1", "--positions", "16"]
+    assert probe.main([*argv, "--weights", str(weights_path("ffn"))]) == 0
+    rec = json.loads(capsys.readouterr().out.strip())
+    assert rec["samples"] == 16 and rec["weights"] == ""      # not the shipped weights' id
+    with pytest.raises(SystemExit) as e:
+        probe.main([*argv, "--checkpoint", str(weights_path("ffn"))])
+    assert e.value.code == 2 and "--checkpoint" in capsys.readouterr().err

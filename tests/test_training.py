@@ -48,8 +48,9 @@ def test_lr_scaling_rule():
 
 # ------------------------------------------------------------------------ synthetic dataset
 
-def synthetic_dataset(out, worlds: int = 4, per_world: int = 256):
-    """Shards in the real format whose label is the straight goal direction (learnable)."""
+def synthetic_dataset(out, worlds: int = 4, per_world: int = 256, clearance: bool = False):
+    """Shards in the real format whose label is the straight goal direction (learnable); with
+    ``clearance`` also a clearance label (its opposite), else shards as built before that label."""
     cfg = ds.DatasetConfig(seeds=worlds, kinds=("sphere_box",), sphere_box_counts=(1,),
                            samples_per_world=per_world, val_fraction=0.0)
     jobs = ds.world_jobs(cfg)
@@ -61,6 +62,8 @@ def synthetic_dataset(out, worlds: int = 4, per_world: int = 256):
                   "rel_goal_m": rel.astype(np.float32),
                   "label_dir": (rel / np.linalg.norm(rel, axis=1, keepdims=True)).astype(np.float32),
                   "position_m": np.zeros((per_world, 3), np.float32), "goal_m": np.zeros(3)}
+        if clearance:
+            arrays["label_dir_clearance"] = -arrays["label_dir"]
         ds.write_shard(out / j.shard, arrays, {"key": j.key, "status": "ok"})
     return ds.write_manifest(out, cfg, jobs)
 
@@ -87,6 +90,35 @@ def test_training_lowers_validation_loss_and_checkpoints(tmp_path):
     assert cfg.arch == "ffn" and torch.equal(model.directions, HALTON)
     assert (tmp_path / "m.best.pt").is_file()
     assert len((tmp_path / "m.log.jsonl").read_text().splitlines()) == 4
+
+
+def test_label_clearance_trains_on_its_array(tmp_path, capsys):
+    from training.labels import LabelConfig
+    from training.train import tensor_split
+
+    synthetic_dataset(tmp_path / "data", worlds=2, per_world=64, clearance=True)
+    geo = tensor_split(str(tmp_path / "data"), "train", HALTON, 10.0, progress=False)
+    cl = tensor_split(str(tmp_path / "data"), "train", HALTON, 10.0, False, LabelConfig("clearance"))
+    assert torch.equal(cl.label_dir, -geo.label_dir)
+    fit(_cfg(tmp_path, epochs=1, samples_per_epoch=128, label=LabelConfig("clearance")), progress=False)
+    assert "label clearance (label_dir_clearance)" in capsys.readouterr().out
+    tc = read_checkpoint(tmp_path / "m.pt")["train_config"]
+    assert tc["label"] == {"kind": "clearance"}
+    assert TrainConfig.from_dict(tc).label == LabelConfig("clearance")
+
+
+def test_label_clearance_on_an_older_set_is_a_one_line_error(tmp_path):
+    from training.labels import LabelConfig
+
+    synthetic_dataset(tmp_path / "data", worlds=2, per_world=64)  # shards without the clearance label
+    with pytest.raises(SystemExit, match="no 'label_dir_clearance' array") as e:
+        fit(_cfg(tmp_path, label=LabelConfig("clearance")), progress=False)
+    assert "\n" not in str(e.value)
+    man = json.loads((tmp_path / "data" / ds.MANIFEST).read_text())
+    (tmp_path / "data" / ds.MANIFEST).write_text(json.dumps(man | {"format": ds.FORMAT_V1}))
+    with pytest.raises(ds.DatasetError, match="format v1 has no 'label_dir_clearance'"):
+        ds.load_split(tmp_path / "data", "train", False, LabelConfig("clearance"))
+    assert len(ds.load_split(tmp_path / "data", "train", False).label_dir) == 64  # geodesic still reads
 
 
 def test_resume_continues_identically(tmp_path):
@@ -122,6 +154,7 @@ def test_dataset_tool_is_deterministic_and_resumable(tmp_path, capsys):
     z = _arrays(second)
     assert z["rays"].dtype == np.float16 and z["rays"].shape == (32, 1024)
     assert np.allclose(np.linalg.norm(z["label_dir"], axis=1), 1, atol=1e-5)
+    assert np.allclose(np.linalg.norm(z["label_dir_clearance"], axis=1), 1, atol=1e-5)
     first.unlink()
     assert ds.main(argv[:-3] + ["--jobs", "1", "--no-progress"]) == 0
     assert "built 1 worlds (1 already present)" in capsys.readouterr().out

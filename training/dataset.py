@@ -1,25 +1,33 @@
 """The dense training set (rmp_dl ``data_pipeline_config_train/dense.yml``), sharded per world.
 
-Worlds: ``sphere_box`` with 50..200 obstacles in steps of 10 and ``planes`` with 25..100 in steps
-of 5, ``--seeds`` S worlds each (paper: 200). Per world (rmp_dl ``PositionSampler``):
+Worlds (``training.worlds``): ``sphere_box`` with 50..200 obstacles in steps of 10 and ``planes``
+with 25..100 in steps of 5, ``--seeds`` S worlds each (paper: 200); optionally the structured
+worlds of issue 12 (``--kinds ...,rooms,corridors,traps``; also ``rooms2``), ``--structured-seeds``
+worlds (default S) per count of ``--rooms-counts`` 0..16 step 4 furniture items,
+``--corridors-counts`` 0..16 step 4 clutter items, ``--traps-counts`` 1,2,3,4,6,8 traps (a 10 m
+hall holds about 4; the rest are skipped). Those three kinds have 16 counts in all, as each paper
+kind: at equal seeds they make exactly 1/3 of the worlds. Per world (rmp_dl ``PositionSampler``):
 
-1. a goal uniform in the world limits less ``goal_margin_m``; the world is generated with the
+1. a goal uniform in the world's bounds less ``goal_margin_m``; the world is generated with the
    paper's 0.5 m keep-out around it (``scenes.generators.generate(goal_m=...)``);
 2. ESDF and geodesic field (``FieldConfig(inflation_m=--inflation)``); the world is kept only if
    >= 0.9 of free space reaches the goal and >= 0.125 of uniform positions are valid (free,
    reachable, defined geodesic direction), else a new goal is tried (``goal_attempts``);
-3. the first ``samples_per_world`` valid uniform positions: 1024 Halton rays (CPU ``RaySensor``),
-   x_g - x, and the geodesic direction (the unit goal vector within 2 voxels of the goal).
+3. for a kept world the clearance field too (``scenes.fields.compute_clearance``,
+   ``--clearance-saturation``/``--clearance-min-speed``), and for its first ``samples_per_world``
+   valid uniform positions: 1024 Halton rays (CPU ``RaySensor``), x_g - x, the geodesic and the
+   clearance direction (each the unit goal vector within 2 voxels of the goal).
 
-World generator seeds are hashed from (kind, n, seed), so no training world equals an evaluation
-world ``kind:n:seed`` with a small integer seed.
+World generator seeds are hashed from (kind, n, seed) to at least ``training.worlds.EVAL_SEED_LIMIT``,
+so no training world equals an evaluation world ``kind:n:seed`` (whose seeds are small integers).
 
 Shard ``<kind>_<n>_<seed>.npz`` (uncompressed, written tmp -> rename):
 ``rays`` (K, n) float16 d/L in [0, 1] (or uint8 round(255 d/L)), ``rel_goal_m`` (K, 3) float32,
-``label_dir`` (K, 3) float32 unit, ``position_m`` (K, 3) float32, ``goal_m`` (3,),
-``meta`` (JSON string), ``content_sha256`` (hash of the arrays). Rejected worlds get K = 0.
-``manifest.json``: config, per-world entries, the train/validation split (by world-key hash) and
-the dataset hash. Existing shards are skipped, so a killed run resumes where it stopped.
+``label_dir`` (K, 3) float32 unit (geodesic), ``label_dir_clearance`` (K, 3) float32 unit,
+``position_m`` (K, 3) float32, ``goal_m`` (3,), ``meta`` (JSON string), ``content_sha256`` (hash of
+the arrays). Rejected worlds get K = 0. ``manifest.json``: config, per-world entries, the
+train/validation split (by world-key hash) and the dataset hash. Existing shards are skipped, so a
+killed run resumes where it stopped. Sets of format v1 have no clearance label.
 
 Reading a built set (``load_manifest``, ``load_split``) needs numpy only: the scene and sensor
 modules (MuJoCo, scikit-fmm) are imported where worlds are built, so a GPU box without them trains.
@@ -32,18 +40,44 @@ import hashlib
 import json
 import multiprocessing as mp
 import os
+import re
 import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from tqdm import tqdm
 
-KINDS = ("sphere_box", "planes")
+from scenes.generators import MAX_COUNT
+from training.worlds import (  # noqa: F401  (re-exported: training.probe, tests)
+    ALL_KINDS,
+    KINDS,
+    PreparedWorld,
+    WorldJob,
+    cast_rays,
+    clearance_labels,
+    goal_bounds,
+    hash_int,
+    is_validation,
+    labelled_positions,
+    prepare_world,
+    with_clearance,
+    world_jobs,
+    world_seed,
+)
+
+if TYPE_CHECKING:
+    from training.labels import LabelConfig
+
 MANIFEST = "manifest.json"
-FORMAT = "reactive_escape/dense_dataset/v1"
+FORMAT = "reactive_escape/dense_dataset/v2"   # v2: + label_dir_clearance
+FORMAT_V1 = "reactive_escape/dense_dataset/v1"
+
+
+class DatasetError(ValueError):
+    """A built dataset that cannot serve the request; ``str()`` is one line."""
 
 
 @dataclass(frozen=True)
@@ -54,6 +88,11 @@ class DatasetConfig:
     kinds: tuple[str, ...] = KINDS                     # dense.yml: planes_head + sphere_boxes_head
     sphere_box_counts: tuple[int, ...] = tuple(range(50, 201, 10))   # start 50, stop 210, step 10
     planes_counts: tuple[int, ...] = tuple(range(25, 101, 5))        # start 25, stop 105, step 5
+    rooms_counts: tuple[int, ...] = (0, 4, 8, 12, 16)       # furniture items (a floor holds ~15-18)
+    rooms2_counts: tuple[int, ...] = (0, 8, 16, 24)         # furniture over two storeys
+    corridors_counts: tuple[int, ...] = (0, 4, 8, 12, 16)   # clutter items along the corridors
+    traps_counts: tuple[int, ...] = (1, 2, 3, 4, 6, 8)      # traps requested (a hall holds ~4)
+    structured_seeds: int | None = None                # worlds per structured count (None: seeds)
     samples_per_world: int = 1024                      # PositionSampler num_samples
     min_fraction_valid: float = 0.125                  # PositionSampler min_fraction_valid
     min_fraction_reachable: float = 0.9                # PositionSampler min_fraction_reachable
@@ -61,6 +100,8 @@ class DatasetConfig:
     goal_attempts: int = 3                             # goals tried before a world is rejected
     near_goal_m: float = 0.2                           # 2 voxels: label = unit goal vector inside
     inflation_m: float = 0.0                           # geodesic obstacle inflation (dense.yml: 0)
+    clearance_saturation_m: float = 0.5                # = scenes.fields.ClearanceFieldConfig defaults
+    clearance_min_speed: float = 0.1
     n_rays: int = 1024                                 # Halton rays
     max_range_m: float = 10.0                          # L, ray range and scaling
     ray_dtype: str = "float16"                         # 'float16' | 'uint8' (d / L quantised)
@@ -69,10 +110,22 @@ class DatasetConfig:
     def __post_init__(self) -> None:
         if self.ray_dtype not in ("float16", "uint8"):
             raise ValueError(f"ray_dtype must be float16 or uint8, got {self.ray_dtype!r}")
-        if bad := [k for k in self.kinds if k not in KINDS]:
-            raise ValueError(f"unknown world kinds {bad}; expected a subset of {KINDS}")
+        if bad := [k for k in self.kinds if k not in ALL_KINDS]:
+            raise ValueError(f"unknown world kinds {bad}; expected a subset of {ALL_KINDS}")
+        if bad := [(k, n) for k in self.kinds for n in self.counts(k) if not 0 <= n <= MAX_COUNT[k]]:
+            raise ValueError(f"obstacle counts out of range (kind, n): {bad}")
         if not 0 < self.min_fraction_valid <= 1:
             raise ValueError("min_fraction_valid must be in (0, 1]")
+
+    def counts(self, kind: str) -> tuple[int, ...]:
+        """The obstacle counts of ``kind`` (``<kind>_counts``)."""
+        return getattr(self, f"{kind}_counts")
+
+    def seeds_of(self, kind: str) -> int:
+        """Worlds per count: ``seeds`` (paper kinds) or ``structured_seeds`` (default ``seeds``)."""
+        if kind in KINDS or self.structured_seeds is None:
+            return self.seeds
+        return self.structured_seeds
 
     @property
     def candidates_per_world(self) -> int:
@@ -86,89 +139,20 @@ class DatasetConfig:
 
         return FieldConfig(inflation_m=self.inflation_m)
 
+    @property
+    def clearance(self):
+        """The ``scenes.fields.ClearanceFieldConfig`` of the clearance label."""
+        from scenes.fields import ClearanceFieldConfig
+
+        return ClearanceFieldConfig(self.clearance_saturation_m, self.clearance_min_speed)
+
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
-
-
-class WorldJob(NamedTuple):
-    kind: str
-    n: int
-    seed: int
-
-    @property
-    def key(self) -> str:
-        return f"{self.kind}:{self.n}:{self.seed}"
-
-    @property
-    def shard(self) -> str:
-        return f"{self.kind}_{self.n:03d}_{self.seed:04d}.npz"
-
-
-def _hash_int(text: str) -> int:
-    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little")
-
-
-def world_seed(job: WorldJob) -> int:
-    """The generator seed of a dataset world, hashed from (kind, n, seed)."""
-    return _hash_int(f"dense/{job.key}") % (2**31)
-
-
-def is_validation(job: WorldJob, val_fraction: float) -> bool:
-    return _hash_int(f"split/{job.key}") / 2**64 < val_fraction
-
-
-def world_jobs(cfg: DatasetConfig) -> list[WorldJob]:
-    counts = {"sphere_box": cfg.sphere_box_counts, "planes": cfg.planes_counts}
-    return [WorldJob(k, n, s) for k in cfg.kinds for n in counts[k] for s in range(cfg.seeds)]
 
 
 # ---------------------------------------------------------------------------------------------
 # One world
 # ---------------------------------------------------------------------------------------------
-
-class PreparedWorld(NamedTuple):
-    """A world ready for labelling: its ESDF, the geodesic field to ``goal`` (3,) m, reachable fraction."""
-
-    world: object
-    esdf: object
-    geo: object
-    goal: np.ndarray
-    reachable: float
-
-
-def _prepare(job: WorldJob, cfg: DatasetConfig, rng: np.random.Generator) -> PreparedWorld:
-    from scenes.fields import compute_esdf, compute_geodesic, reachable_fraction
-    from scenes.generators import DEFAULT_GENERATOR as gen
-    from scenes.generators import generate
-
-    goal = rng.uniform(gen.limits_min_m + cfg.goal_margin_m, gen.limits_max_m - cfg.goal_margin_m, 3)
-    world = generate(job.kind, job.n, world_seed(job), goal_m=goal)
-    esdf = compute_esdf(world, cfg.field)
-    geo = compute_geodesic(esdf, goal, cfg.field)
-    return PreparedWorld(world, esdf, geo, goal, reachable_fraction(esdf, geo))
-
-
-def labelled_positions(p: PreparedWorld, cfg: DatasetConfig, rng: np.random.Generator):
-    """Uniform candidates (C, 3), their validity (C,) and label directions (C, 3)."""
-    lo = np.asarray(p.world.bounds_min_m) + p.esdf.grid.voxel_m
-    hi = np.asarray(p.world.bounds_max_m) - p.esdf.grid.voxel_m
-    pts = rng.uniform(lo, hi, (cfg.candidates_per_world, 3))
-    to_goal = p.goal - pts
-    dist = np.linalg.norm(to_goal, axis=1, keepdims=True)
-    near = dist[:, 0] < cfg.near_goal_m
-    label = np.where(near[:, None], to_goal / np.maximum(dist, 1e-9), p.geo.direction_at(pts))
-    valid = ((p.esdf(pts) > cfg.inflation_m) & np.isfinite(p.geo.distance(pts))
-             & (np.linalg.norm(label, axis=1) > 0.5))
-    return pts, valid, label
-
-
-def cast_rays(model, positions_m: np.ndarray, cfg: DatasetConfig) -> np.ndarray:
-    """Ray distances (K, n) in metres from the CPU ``RaySensor`` at each position (K, 3)."""
-    from sim.sensing.rays import RaySensor, SensorConfig
-
-    sensor = RaySensor(model, SensorConfig(n_rays=cfg.n_rays, max_range_m=cfg.max_range_m))
-    return np.stack([np.asarray(sensor.read(x).distance_m, np.float64) for x in positions_m])
-
 
 def quantise_rays(rays_m: np.ndarray, cfg: DatasetConfig) -> np.ndarray:
     frac = np.clip(np.nan_to_num(rays_m, nan=cfg.max_range_m, posinf=cfg.max_range_m), 0.0,
@@ -178,39 +162,47 @@ def quantise_rays(rays_m: np.ndarray, cfg: DatasetConfig) -> np.ndarray:
     return frac.astype(np.float16)
 
 
-def ray_fraction(stored: np.ndarray) -> np.ndarray:
-    """Stored rays -> d / L as float32 (inverse of ``quantise_rays``)."""
-    if stored.dtype == np.uint8:
-        return stored.astype(np.float32) / 255.0
-    return stored.astype(np.float32)
-
-
 def _empty(cfg: DatasetConfig) -> dict:
     dt = np.uint8 if cfg.ray_dtype == "uint8" else np.float16
-    return {"rays": np.zeros((0, cfg.n_rays), dt), "rel_goal_m": np.zeros((0, 3), np.float32),
-            "label_dir": np.zeros((0, 3), np.float32), "position_m": np.zeros((0, 3), np.float32)}
+    v3 = np.zeros((0, 3), np.float32)
+    return {"rays": np.zeros((0, cfg.n_rays), dt), "rel_goal_m": v3, "label_dir": v3,
+            "label_dir_clearance": v3, "position_m": v3}
+
+
+def _kept_arrays(prep: PreparedWorld, pts: np.ndarray, label: np.ndarray, cfg: DatasetConfig):
+    """(arrays, clearance fallbacks) of a kept world at its valid positions ``pts`` (K, 3)."""
+    from scenes.mjcf import compile_world
+
+    prep = with_clearance(prep, cfg)
+    label_c, fallback = clearance_labels(prep, pts, label, cfg)
+    rays = cast_rays(compile_world(prep.world), pts, cfg)
+    arrays = {"rays": quantise_rays(rays, cfg), "rel_goal_m": (prep.goal - pts).astype(np.float32),
+              "label_dir": label.astype(np.float32), "label_dir_clearance": label_c.astype(np.float32),
+              "position_m": pts.astype(np.float32), "goal_m": prep.goal}
+    return arrays, fallback
 
 
 def sample_world(job: WorldJob, cfg: DatasetConfig) -> tuple[dict, dict]:
     """(arrays, meta) of one world; deterministic in (job, cfg). Rejected worlds have K = 0."""
-    from scenes.mjcf import compile_world
-
-    rng = np.random.default_rng([_hash_int(f"goal/{job.key}") % 2**32, 0])
+    rng = np.random.default_rng([hash_int(f"goal/{job.key}") % 2**32, 0])
     meta = {"key": job.key, "world_seed": world_seed(job), "status": "rejected", "attempts": []}
+    lo, hi = goal_bounds(job, cfg)
     for attempt in range(cfg.goal_attempts):
-        prep = _prepare(job, cfg, rng)
+        goal = rng.uniform(lo, hi, 3)
+        try:
+            prep = prepare_world(job, cfg, goal)
+        except ValueError as e:  # a structured goal the generator cannot keep free
+            meta["attempts"].append({"goal_m": goal.tolist(), "error": str(e)})
+            continue
         pts, valid, label = labelled_positions(prep, cfg, rng)
-        meta["attempts"].append({"goal_m": prep.goal.tolist(), "reachable": prep.reachable,
+        meta["attempts"].append({"goal_m": goal.tolist(), "reachable": prep.reachable,
                                  "valid": float(valid.mean())})
         if prep.reachable >= cfg.min_fraction_reachable and valid.mean() >= cfg.min_fraction_valid:
             keep = np.flatnonzero(valid)[: cfg.samples_per_world]
-            rays = cast_rays(compile_world(prep.world), pts[keep], cfg)
-            meta |= {"status": "ok", "attempt": attempt, "n_obstacles": prep.world.meta["n_obstacles"]}
-            arrays = {"rays": quantise_rays(rays, cfg),
-                      "rel_goal_m": (prep.goal - pts[keep]).astype(np.float32),
-                      "label_dir": label[keep].astype(np.float32),
-                      "position_m": pts[keep].astype(np.float32)}
-            return arrays | {"goal_m": prep.goal}, meta
+            arrays, fallback = _kept_arrays(prep, pts[keep], label[keep], cfg)
+            meta |= {"status": "ok", "attempt": attempt, "clearance_fallback": fallback,
+                     "n_obstacles": prep.world.meta["n_obstacles"]}
+            return arrays, meta
     return _empty(cfg) | {"goal_m": np.zeros(3)}, meta
 
 
@@ -325,7 +317,8 @@ def _ensure_validation(worlds: list[dict]) -> None:
 
 
 class SplitArrays(NamedTuple):
-    """One split in memory: ``rays`` (M, n) stored dtype (d/L), ``rel_goal_m``/``label_dir`` (M, 3)."""
+    """One split in memory: ``rays`` (M, n) stored dtype (d/L), ``rel_goal_m`` (M, 3) and
+    ``label_dir`` (M, 3), the chosen label's directions."""
 
     rays: np.ndarray
     rel_goal_m: np.ndarray
@@ -339,23 +332,43 @@ def load_manifest(data_dir: str | os.PathLike) -> dict:
     return json.loads(path.read_text())
 
 
-def load_split(data_dir: str | os.PathLike, split: str, progress: bool = True) -> SplitArrays:
-    """Concatenate the shards of ``split`` ('train' | 'val') into preallocated arrays."""
+def _label_array(man: dict, data_dir: Path, label: LabelConfig | None) -> str:
+    """The shard array of ``label`` (default: the geodesic 'label_dir'); DatasetError if the set
+    predates it."""
+    name = "label_dir" if label is None else label.array
+    if name != "label_dir" and man.get("format") == FORMAT_V1:
+        raise DatasetError(f"{data_dir}: dataset format v1 has no '{name}' ({label.kind} label); "
+                           "rebuild it with python -m training.dataset")
+    return name
+
+
+def _read_shard(path: Path, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    with np.load(path, allow_pickle=False) as z:
+        if name not in z.files:
+            raise DatasetError(f"{path}: no '{name}' array (built before that label); rebuild the "
+                               "dataset with python -m training.dataset")
+        return z["rays"], z["rel_goal_m"], z[name]
+
+
+def load_split(data_dir: str | os.PathLike, split: str, progress: bool = True,
+               label: LabelConfig | None = None) -> SplitArrays:
+    """Concatenate the shards of ``split`` ('train' | 'val') into preallocated arrays, with the
+    directions of ``label`` (``training.labels.LabelConfig``; default the geodesic label)."""
     data_dir = Path(data_dir)
     man = load_manifest(data_dir)
+    name = _label_array(man, data_dir, label)
     worlds = [w for w in man["worlds"] if w["split"] == split and w["n_samples"] > 0]
     total = sum(w["n_samples"] for w in worlds)
     n = man["config"]["n_rays"]
     dt = np.uint8 if man["config"]["ray_dtype"] == "uint8" else np.float16
     rays = np.empty((total, n), dt)
-    goal, label = np.empty((total, 3), np.float32), np.empty((total, 3), np.float32)
+    goal, lab = np.empty((total, 3), np.float32), np.empty((total, 3), np.float32)
     i = 0
     for w in tqdm(worlds, desc=f"load {split}", unit="shard", disable=not progress):
-        with np.load(data_dir / w["shard"], allow_pickle=False) as z:
-            k = w["n_samples"]
-            rays[i:i + k], goal[i:i + k], label[i:i + k] = z["rays"], z["rel_goal_m"], z["label_dir"]
-            i += k
-    return SplitArrays(rays, goal, label)
+        k = w["n_samples"]
+        rays[i:i + k], goal[i:i + k], lab[i:i + k] = _read_shard(data_dir / w["shard"], name)
+        i += k
+    return SplitArrays(rays, goal, lab)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -369,17 +382,31 @@ def _ints(text: str) -> tuple[int, ...]:
     return tuple(int(t) for t in text.split(","))
 
 
+def _kinds(text: str) -> tuple[str, ...]:
+    """'sphere_box,planes' or 'sphere_box planes rooms' (commas and/or spaces)."""
+    return tuple(k for k in re.split(r"[,\s]+", text) if k)
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m training.dataset", description=__doc__.split("\n")[0])
     d = DatasetConfig()
     p.add_argument("--out", required=True, help="output directory (shards + manifest.json)")
     p.add_argument("--seeds", type=int, required=True, help="worlds per obstacle count (paper: 200)")
+    p.add_argument("--structured-seeds", type=int, default=None,
+                   help="worlds per structured-kind count (default: --seeds)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
     p.add_argument("--samples-per-world", type=int, default=d.samples_per_world)
     p.add_argument("--inflation", type=float, default=d.inflation_m, help="geodesic inflation (m)")
-    p.add_argument("--kinds", default=",".join(KINDS), help="comma-separated subset of " + ",".join(KINDS))
-    p.add_argument("--sphere-box-counts", type=_ints, default=d.sphere_box_counts, help="e.g. 50:201:10")
-    p.add_argument("--planes-counts", type=_ints, default=d.planes_counts, help="e.g. 25:101:5")
+    p.add_argument("--clearance-saturation", type=float, default=d.clearance_saturation_m,
+                   help="clearance label: ESDF (m) at which the speed reaches 1")
+    p.add_argument("--clearance-min-speed", type=float, default=d.clearance_min_speed,
+                   help="clearance label: speed floor near obstacles")
+    p.add_argument("--kinds", type=_kinds, default=KINDS, help="comma/space-separated subset of "
+                   + ",".join(ALL_KINDS) + " (default " + ",".join(KINDS) + ")")
+    for kind in ALL_KINDS:
+        p.add_argument(f"--{kind.replace('_', '-')}-counts", type=_ints, default=d.counts(kind),
+                       help=f"obstacle counts of {kind}, e.g. 0:17:4 or 1,2,4 "
+                            f"(default {','.join(map(str, d.counts(kind)))})")
     p.add_argument("--ray-dtype", choices=("float16", "uint8"), default=d.ray_dtype)
     p.add_argument("--val-fraction", type=float, default=d.val_fraction)
     p.add_argument("--no-progress", action="store_true")
@@ -387,10 +414,12 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def config_from_args(a: argparse.Namespace) -> DatasetConfig:
-    return DatasetConfig(seeds=a.seeds, kinds=tuple(k for k in a.kinds.split(",") if k),
-                         sphere_box_counts=tuple(a.sphere_box_counts),
-                         planes_counts=tuple(a.planes_counts), samples_per_world=a.samples_per_world,
-                         inflation_m=a.inflation, ray_dtype=a.ray_dtype, val_fraction=a.val_fraction)
+    counts = {f"{k}_counts": tuple(getattr(a, f"{k}_counts")) for k in ALL_KINDS}
+    return DatasetConfig(seeds=a.seeds, structured_seeds=a.structured_seeds, kinds=tuple(a.kinds),
+                         samples_per_world=a.samples_per_world, inflation_m=a.inflation,
+                         clearance_saturation_m=a.clearance_saturation,
+                         clearance_min_speed=a.clearance_min_speed, ray_dtype=a.ray_dtype,
+                         val_fraction=a.val_fraction, **counts)
 
 
 def main(argv=None) -> int:
@@ -404,6 +433,8 @@ def main(argv=None) -> int:
     if old.is_file() and json.loads(old.read_text())["config"] != cfg.to_dict():
         raise SystemExit(f"{out} holds a dataset with another config; use a new --out")
     jobs = world_jobs(cfg)
+    mix = {k: sum(j.kind == k for j in jobs) for k in cfg.kinds}
+    print("worlds: " + ", ".join(f"{k} {v}" for k, v in mix.items()) + f" = {len(jobs)}", flush=True)
     stats = build_shards(out, cfg, jobs, a.jobs, progress=not a.no_progress)
     man = write_manifest(out, cfg, jobs)
     print(f"built {stats.worlds_built} worlds ({stats.worlds_skipped} already present), "

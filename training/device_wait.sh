@@ -21,4 +21,7 @@ done
 for f in ffn.log sffn.log dagger.log pipeline.log; do
   [ -f "$RUN/$f" ] && tail -c 2000000 "$RUN/$f" | tr '\r' '\n' | grep -v "it/s\]$\|rollout/s\]$" > "$OUT/$f"
 done
+# the transfer job (training/transfer_job.sh): its shipped planners, logs and evaluation CSVs, one tarball
+tar czf "$OUT/transfer.tgz" $(ls -d planner/weights/ffn_b*.pt results/transfer "$RUN"/*.log "$RUN"/*.out \
+  "$RUN"/data/manifest.json 2>/dev/null) 2>/dev/null
 exit 0

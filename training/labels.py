@@ -1,14 +1,45 @@
-"""Supervision from the geodesic field: one-hot Halton labels, the BCE loss and angular errors.
+"""Supervision from an expert field: the label choice, one-hot Halton labels, BCE loss, angles.
 
 rmp_dl ``label_halton_encoding: {method: max, k: 1}`` and ``ray_loss_type: bce_with_logits``:
-the label is the Halton direction with the largest dot product with the geodesic direction at x,
+the label is the Halton direction with the largest dot product with the expert direction at x,
 one-hot over all n directions; the loss is BCE with logits against that vector.
+
+The expert direction is chosen by one ``LabelConfig``: ``geodesic`` (the paper's, the shortest path,
+``scenes.fields.compute_geodesic``) or ``clearance`` (issue 12 §3: progress through open space,
+``scenes.fields.compute_clearance``). The dense dataset stores both (``label_dir`` and
+``label_dir_clearance``); the config names the array trained on.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Literal, get_args
+
 import torch
 import torch.nn.functional as F
+
+LabelKind = Literal["geodesic", "clearance"]
+LABEL_KINDS: tuple[str, ...] = get_args(LabelKind)
+_ARRAYS = {"geodesic": "label_dir", "clearance": "label_dir_clearance"}
+
+
+@dataclass(frozen=True)
+class LabelConfig:
+    """Which expert field's direction supervises the network (and which dataset array holds it)."""
+
+    kind: LabelKind = "geodesic"
+
+    def __post_init__(self) -> None:
+        if self.kind not in LABEL_KINDS:
+            raise ValueError(f"label kind must be one of {LABEL_KINDS}, got {self.kind!r}")
+
+    @property
+    def array(self) -> str:
+        """The dataset array of unit label directions (K, 3): 'label_dir' | 'label_dir_clearance'."""
+        return _ARRAYS[self.kind]
+
+
+DEFAULT_LABEL = LabelConfig()  # the paper's geodesic label
 
 
 def label_indices(label_dirs: torch.Tensor, directions: torch.Tensor, chunk: int = 65536) -> torch.Tensor:

@@ -10,10 +10,12 @@ zero state, i.e. its first step). The geodesic field is privileged: this is a di
 planner input. Comparing a scan's figures with a generated world's says how much of the network's
 geometric intuition survives the domain change.
 
-Usage: ``python -m training.probe --world sun3d --planner ffn [--episodes 8] [--positions 256]
-[--seed 0] [--data-dir DIR]``. Prints one JSON line: mean and median angle (degrees) between the
-label and the network's top-1 direction, its top-k decoded direction, and the straight line to the
-goal (the direction a planner without intuition takes).
+Usage: ``python -m training.probe --world sun3d --planner ffn [--weights FILE] [--episodes 8]
+[--positions 256] [--seed 0] [--data-dir DIR]``; ``--weights`` probes that checkpoint (of the
+``--planner`` architecture) instead of the shipped weights, the flag every CLI that flies a planner
+takes. Prints one JSON line: mean and median angle (degrees) between the label and the network's
+top-1 direction, its top-k decoded direction, and the straight line to the goal (the direction a
+planner without intuition takes).
 """
 
 from __future__ import annotations
@@ -104,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m training.probe", description=__doc__.splitlines()[0])
     ap.add_argument("--world", required=True)
     ap.add_argument("--planner", choices=ARCHS, default="ffn", help="shipped weights to probe")
-    ap.add_argument("--checkpoint", default=None, help="probe this checkpoint instead of the shipped one")
+    ap.add_argument("--weights", default=None, metavar="FILE",
+                    help="probe this checkpoint (of the --planner architecture) instead of the shipped one")
     ap.add_argument("--episodes", type=int, default=d.episodes)
     ap.add_argument("--positions", type=int, default=d.positions_per_episode)
     ap.add_argument("--seed", type=int, default=d.seed)
@@ -112,13 +115,13 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     cfg = ProbeConfig(a.episodes, a.positions, a.seed)
     try:
-        model, _ = load_model(a.checkpoint or weights_path(a.planner), expect_arch=a.planner)
+        model, _ = load_model(a.weights or weights_path(a.planner), expect_arch=a.planner)
         torch.set_num_threads(1)
         errors = probe(a.world, model.eval(), cfg, a.data_dir)
     except (CheckpointError, WorldSpecError, ScanDataError, SamplingError, ValueError) as e:
         print(f"training.probe: error: {e}", file=sys.stderr)
         return 2
-    rec = {"world": a.world, "planner": a.planner, "weights": "" if a.checkpoint else weights_id(a.planner),
+    rec = {"world": a.world, "planner": a.planner, "weights": "" if a.weights else weights_id(a.planner),
            "episodes": cfg.episodes, "seed": cfg.seed}
     print(json.dumps(rec | summary(errors)))
     return 0

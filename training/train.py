@@ -2,7 +2,9 @@
 
 Paper defaults: Adam, lr 1e-3, batch 64, gradient-norm clip 0.2, 300 epochs of 512,000 samples
 drawn with replacement from the training set (``Resampler count: 512000``), BCE with logits
-against the one-hot Halton label.
+against the one-hot Halton label. ``--label geodesic|clearance`` (``training.labels.LabelConfig``,
+recorded in the checkpoint's train config) picks the dataset's label array: the paper's geodesic
+direction (``label_dir``) or the clearance field's (``label_dir_clearance``, issue 12 §3).
 
 Larger batches: unless ``--lr`` is given, lr = 1e-3 * sqrt(batch / 64), capped at ``lr_max``
 (square-root scaling, the rule for Adam-type optimisers of Malladi et al. 2022, "On the SDEs and
@@ -31,10 +33,10 @@ from tqdm import tqdm
 
 from planner.checkpoint import read_checkpoint, save_checkpoint
 from planner.networks import HaltonDirectionNet, encode_goal, network_config
-from sim.sensing.halton import halton_directions
 from sim.logs.writer import git_state
-from training.dataset import load_manifest, load_split
-from training.labels import angle_deg, bce_loss, label_indices
+from sim.sensing.halton import halton_directions
+from training.dataset import DatasetError, load_manifest, load_split
+from training.labels import DEFAULT_LABEL, LABEL_KINDS, LabelConfig, angle_deg, bce_loss, label_indices
 
 TRAINABLE = ("ffn", "sffn")
 
@@ -43,6 +45,7 @@ TRAINABLE = ("ffn", "sffn")
 class TrainConfig:
     model: str = "ffn"                 # 'ffn' | 'sffn'
     data: str = ""                     # dataset directory (manifest.json + shards)
+    label: LabelConfig = DEFAULT_LABEL  # supervising direction: geodesic (paper) or clearance
     out: str = ""                      # checkpoint path (latest)
     epochs: int = 300                  # paper: 300
     samples_per_epoch: int = 512_000   # dense.yml Resampler count
@@ -76,7 +79,10 @@ class TrainConfig:
     @staticmethod
     def from_dict(d: dict) -> TrainConfig:
         names = {f.name for f in fields(TrainConfig)}
-        return TrainConfig(**{k: v for k, v in d.items() if k in names})
+        kw = {k: v for k, v in d.items() if k in names}
+        if isinstance(kw.get("label"), dict):  # asdict form; checkpoints before --label have none
+            kw["label"] = LabelConfig(**kw["label"])
+        return TrainConfig(**kw)
 
 
 def resolve_device(name: str) -> torch.device:
@@ -126,8 +132,11 @@ class TensorSplit(NamedTuple):
 
 
 def tensor_split(data_dir: str, split: str, directions: torch.Tensor, max_range_m: float,
-                 progress: bool = True) -> TensorSplit:
-    arr = load_split(data_dir, split, progress)
+                 progress: bool = True, label: LabelConfig = DEFAULT_LABEL) -> TensorSplit:
+    try:
+        arr = load_split(data_dir, split, progress, label)
+    except DatasetError as e:
+        raise SystemExit(f"training.train: {e}") from e
     label_dir = torch.from_numpy(arr.label_dir)
     goal_feat = encode_goal(torch.from_numpy(arr.rel_goal_m), max_range_m)
     return TensorSplit(torch.from_numpy(arr.rays), goal_feat, label_indices(label_dir, directions), label_dir)
@@ -245,12 +254,13 @@ def fit(cfg: TrainConfig, resume: dict | None = None, progress: bool = True) -> 
     n_rays, L = man["config"]["n_rays"], man["config"]["max_range_m"]
     st = init_run(cfg, n_rays, device, resume)
     dirs = st.model.directions.cpu()
-    train = place(tensor_split(cfg.data, "train", dirs, L, progress), device)
-    val = place(tensor_split(cfg.data, "val", dirs, L, progress), device)
+    train = place(tensor_split(cfg.data, "train", dirs, L, progress, cfg.label), device)
+    val = place(tensor_split(cfg.data, "val", dirs, L, progress, cfg.label), device)
     if len(train) == 0 or len(val) == 0:
         raise SystemExit(f"{cfg.data}: empty split (train {len(train)}, val {len(val)} samples)")
     vidx = val_subset(len(val), cfg)
-    print(f"train {len(train)} / val {len(val)} samples on {device}, lr {cfg.resolved_lr:g}, "
+    print(f"train {len(train)} / val {len(val)} samples on {device}, label {cfg.label.kind} "
+          f"({cfg.label.array}), lr {cfg.resolved_lr:g}, "
           f"batch {cfg.batch}, {cfg.samples_per_epoch} samples/epoch")
     return _epochs(cfg, st, train, val, vidx, man, device, progress)
 
@@ -294,6 +304,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m training.train", description=__doc__.split("\n")[0])
     p.add_argument("--model", choices=TRAINABLE, default=d.model)
     p.add_argument("--data", help="dataset directory (from python -m training.dataset)")
+    p.add_argument("--label", choices=LABEL_KINDS, default=d.label.kind,
+                   help="supervising direction: the geodesic field's (paper) or the clearance field's")
     p.add_argument("--out", required=True, help="checkpoint path (.pt)")
     p.add_argument("--epochs", type=int, default=None, help=f"default {d.epochs}")
     p.add_argument("--samples-per-epoch", type=int, default=d.samples_per_epoch)
@@ -318,7 +330,8 @@ def config_from_args(a: argparse.Namespace) -> tuple[TrainConfig, dict | None]:
         return replace(cfg, epochs=a.epochs or cfg.epochs, **over), ck
     if not a.data:
         raise SystemExit("--data is required (unless --resume)")
-    return TrainConfig(model=a.model, data=a.data, out=a.out, epochs=a.epochs or TrainConfig.epochs,
+    return TrainConfig(model=a.model, data=a.data, label=LabelConfig(a.label), out=a.out,
+                       epochs=a.epochs or TrainConfig.epochs,
                        samples_per_epoch=a.samples_per_epoch, batch=a.batch, lr=a.lr,
                        grad_clip_norm=a.grad_clip, val_samples=a.val_samples, seed=a.seed,
                        device=a.device, threads=a.threads), None
