@@ -31,7 +31,7 @@ from typing import NamedTuple
 import torch
 from tqdm import tqdm
 
-from planner.checkpoint import read_checkpoint, save_checkpoint
+from planner.checkpoint import load_model, read_checkpoint, save_checkpoint
 from planner.networks import HaltonDirectionNet, encode_goal, network_config
 from sim.logs.writer import git_state
 from sim.sensing.halton import halton_directions
@@ -62,6 +62,7 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"               # 'auto' | 'cpu' | 'cuda'
     threads: int = 0                   # torch CPU threads (0: torch default); 1 on a shared CPU
+    init: str = ""                     # checkpoint whose weights start the run (fine-tuning); "" = random
 
     def __post_init__(self) -> None:
         if self.model not in TRAINABLE:
@@ -227,6 +228,8 @@ def init_run(cfg: TrainConfig, n_rays: int, device, resume: dict | None) -> RunS
     model = HaltonDirectionNet(net_cfg, halton_directions(n_rays)).to(device)
     opt = _optimizer(model, cfg)
     if resume is None:
+        if cfg.init:  # fine-tune: the weights of another run, a fresh optimizer and history
+            model.load_state_dict(load_model(cfg.init, expect_arch=cfg.model)[0].state_dict())
         return RunState(model, opt, 0, [])
     model.load_state_dict(resume["state_dict"])
     opt.load_state_dict(resume["optimizer_state"])
@@ -318,6 +321,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--threads", type=int, default=d.threads, help="torch CPU threads (0: default)")
     p.add_argument("--resume", default=None, help="checkpoint to continue (its config is kept; "
                    "--epochs, --out, --data and --device may change)")
+    p.add_argument("--init", default="", help="start from this checkpoint's weights (fine-tuning)")
     p.add_argument("--no-progress", action="store_true")
     return p.parse_args(argv)
 
@@ -334,7 +338,7 @@ def config_from_args(a: argparse.Namespace) -> tuple[TrainConfig, dict | None]:
                        epochs=a.epochs or TrainConfig.epochs,
                        samples_per_epoch=a.samples_per_epoch, batch=a.batch, lr=a.lr,
                        grad_clip_norm=a.grad_clip, val_samples=a.val_samples, seed=a.seed,
-                       device=a.device, threads=a.threads), None
+                       device=a.device, threads=a.threads, init=a.init), None
 
 
 def main(argv=None) -> int:
