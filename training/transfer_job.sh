@@ -6,7 +6,8 @@
 # `bash training/device_launch.sh training/transfer_job.sh` so it survives the next device command;
 # `training/device_wait.sh` follows it and bundles what it finished into $OUT.
 #   OUT (runs/dev), SEEDS (67), SAMPLES_PER_WORLD (512), TRAIN_S (330), JOBS (nproc), EVAL_JOBS,
-#   KINDS, LABELS: as training/pipeline.sh;  EVAL_SHIPPED=1 flies the shipped planners meanwhile
+#   KINDS, LABELS: as training/pipeline.sh;  EVAL_SHIPPED=1 flies the shipped planners meanwhile,
+#   EVAL_NEW=1 the new ones afterwards (0: leave the evaluations to another machine)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 export OUT="${OUT:-runs/dev}" SEEDS="${SEEDS:-67}" SAMPLES_PER_WORLD="${SAMPLES_PER_WORLD:-512}"
@@ -30,6 +31,7 @@ for label in $LABELS; do  # ship the checkpoint of lowest validation loss as a n
   src="$OUT/ffn_$label.best.pt"; [ -f "$src" ] || src="$OUT/ffn_$label.pt"
   [ -f "$src" ] && python -m training.ship "$src" --out "planner/weights/ffn_$tag.pt" | tail -n 2
 done
+[ "${EVAL_NEW:-1}" = 1 ] || { echo "done $(date +%T)"; exit 0; }
 echo "stage eval-new $(date +%T)"
 for split in 1 0; do
   DEV=$split PLANNERS="ffn_bgeo ffn_bclr ffn_bgeo_modes ffn_bclr_modes" JOBS="$(nproc)" \
