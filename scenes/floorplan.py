@@ -130,11 +130,11 @@ def draw_coord(rng, lo: float, hi: float, forbidden, clear_m: float) -> float | 
     ivs = [(lo, hi)]
     for f in forbidden:
         ivs = [iv for a, b in ivs for iv in ((a, min(b, f - clear_m)), (max(a, f + clear_m), b))]
-    ivs = [(a, b) for a, b in ivs if b > a + 1e-9] or ([(lo, lo)] if hi == lo and not forbidden else [])
+    ivs = [(a, b) for a, b in ivs if b >= a]
     if not ivs:
         return None
     lengths = np.array([b - a for a, b in ivs])
-    u = rng.random() * lengths.sum()
+    u = rng.random() * lengths.sum()  # all intervals degenerate: the first one's point
     k = min(int(np.searchsorted(np.cumsum(lengths), u)), len(ivs) - 1)
     return round_m(ivs[k][0] + (u - lengths[:k].sum()))
 
@@ -216,7 +216,8 @@ def _offices(rng, strip: Rect, axis: int, cfg, pts, clear) -> list[Rect]:
 
 
 def _plan_corridors(rng, cfg: StructuredConfig, fp: Rect, pts, clear: float):
-    """A main corridor along x with office rows each side, each side with a dead-end branch."""
+    """A main corridor along x with office rows each side; each side, with ``branch_prob``, gets a
+    dead-end branch corridor across it to the facade."""
     cut = _band(rng, fp, 1, round_m(rng.uniform(*cfg.corridor_m)), cfg.room_min_m, pts, clear)
     if cut is None:
         return None

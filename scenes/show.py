@@ -2,7 +2,8 @@
 
     python -m scenes.show WORLD --out FILE.png [--z HEIGHT] [--goal x,y,z] [--data-dir D]
 
-The slice is the grid plane nearest to ``--z`` (default: mid-height of the bounds for generated
+The slice is the grid plane nearest to ``--z`` (default: the world's ``meta['slice_z_m']`` where it
+has one, as the structured indoor worlds do (1.0 m); else mid-height of the bounds for generated
 worlds, 1.0 m clipped to the bounds otherwise). Obstacles (ESDF <= 0) are dark grey; the thin layer
 the geodesic field also blocks (surface closure and inflation, ``scenes.fields.geodesic_blocked``) is
 mid grey; free space is coloured by the geodesic distance to the goal (colourbar, metres); free space
@@ -10,7 +11,7 @@ the goal cannot be reached from is hatched red; arrows show the in-plane part of
 direction (short arrows: the path leaves the plane); the goal is a red star. The exact geometry's cut
 by the plane (primitives and meshes) is outlined in white, so the voxel field can be checked against it.
 
-Default goal: ``scenes.build.representative_goal`` (the fixed (9, 9, 9) m for generated worlds if
+Default goal: ``scenes.summary.representative_goal`` (the fixed (9, 9, 9) m for generated worlds if
 free, else a cell of the largest free component). Bad input: one line on stderr, exit status 1.
 """
 
@@ -27,10 +28,10 @@ from matplotlib.collections import LineCollection
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure  # rendered by Agg: no GUI backend, no global pyplot state
 
-from scenes.build import error_line, representative_goal
 from scenes.fields import GeodesicField, Grid, geodesic_blocked
 from scenes.geometry import quat_to_mat
 from scenes.scene import Scene, load_scene
+from scenes.summary import error_line, representative_goal
 from scenes.world import Box, Sphere, World
 
 SCAN_SLICE_Z_M = 1.0
@@ -60,8 +61,11 @@ class Slice:
 
 
 def default_z(scene: Scene) -> float:
-    """Mid-height for generated worlds, ``SCAN_SLICE_Z_M`` clipped to the bounds otherwise."""
+    """The world's ``meta['slice_z_m']`` if it names one (structured worlds: 1.0 m, inside the first
+    storey), else mid-height for generated worlds and ``SCAN_SLICE_Z_M`` clipped to the bounds otherwise."""
     lo, hi = scene.world.bounds_min_m[2], scene.world.bounds_max_m[2]
+    if "slice_z_m" in scene.world.meta:
+        return float(np.clip(scene.world.meta["slice_z_m"], lo, hi))
     return 0.5 * (lo + hi) if scene.spec.is_generated else float(np.clip(SCAN_SLICE_Z_M, lo, hi))
 
 
@@ -190,7 +194,7 @@ def checked_goal(scene: Scene, goal_m: np.ndarray) -> np.ndarray:
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m scenes.show", description=__doc__.splitlines()[0])
-    p.add_argument("world", help="world spec, e.g. sb120, planes:50:0, bf, PATH.ply, PATH.xml")
+    p.add_argument("world", help="world spec, e.g. sb120, planes:50:0, rooms:12:0, bf, PATH.ply, PATH.xml")
     p.add_argument("--out", required=True, type=Path, help="PNG file to write")
     p.add_argument("--z", type=float, default=None, help="slice height in metres")
     p.add_argument("--goal", default=None, help="goal x,y,z in metres")
