@@ -47,10 +47,18 @@ def line_of_sight(esdf: Esdf, a_m, b_m, step_m: float = 0.05) -> bool:
     return bool((esdf(pts) > 0).all())
 
 
-def _candidate(esdf: Esdf, rng: np.random.Generator, margin_m: float, tries: int) -> np.ndarray:
+def _free_cells(esdf: Esdf, margin_m: float) -> np.ndarray:
+    """Grid cells (K, 3) whose centre clears ``margin_m`` by half a voxel: where candidates are drawn."""
     free = np.argwhere(esdf.distance_m > margin_m + 0.5 * esdf.grid.voxel_m)
     if len(free) == 0:
         raise SamplingError(f"no free space with {margin_m} m ESDF margin")
+    return free
+
+
+def _candidate(esdf: Esdf, rng: np.random.Generator, margin_m: float, tries: int,
+               free: np.ndarray) -> np.ndarray:
+    """A point uniform over the free cells (jittered within its cell) with ESDF > ``margin_m``: the
+    uniform draw in the map's bounds that rmp_dl rejects until valid, without the rejected draws."""
     for _ in range(tries):
         cell = free[rng.integers(len(free))]
         p = esdf.grid.origin_m + esdf.grid.voxel_m * (cell + rng.uniform(-0.5, 0.5, 3))
@@ -65,9 +73,10 @@ def sample_pair(esdf: Esdf, rng: np.random.Generator,
 
     Reachability needs the goal's geodesic field and is checked by ``sample_random_episode``.
     """
+    free = _free_cells(esdf, cfg.esdf_margin_m)
     for _ in range(cfg.max_tries):
-        s = _candidate(esdf, rng, cfg.esdf_margin_m, cfg.max_tries)
-        g = _candidate(esdf, rng, cfg.esdf_margin_m, cfg.max_tries)
+        s = _candidate(esdf, rng, cfg.esdf_margin_m, cfg.max_tries, free)
+        g = _candidate(esdf, rng, cfg.esdf_margin_m, cfg.max_tries, free)
         if np.linalg.norm(g - s) < cfg.min_separation_m:
             continue
         if cfg.require_no_los and line_of_sight(esdf, s, g, cfg.los_step_m):
