@@ -4,11 +4,17 @@ CoACD is slow on large meshes, so the mesh is cut into axis-aligned cells of ``c
 (faces go to the cell of their centroid), each cell is decimated and decomposed on its own, and
 every returned piece is re-hulled with Qhull: a piece is kept only if it is a proper 3-D convex
 body (>= 4 non-coplanar vertices, volume above ``min_volume_m3``). Frames: world, metres.
+
+Cells are independent, so large meshes (a 39 m building floor has ~250 cells) are decomposed in
+``DecomposeConfig.workers`` processes; each cell's result does not depend on the worker count.
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import coacd
@@ -38,6 +44,8 @@ class DecomposeConfig:
     max_ch_vertex: int = 32            # vertices per hull after CoACD's hull decimation (default 256)
     min_volume_m3: float = 1e-6
     seed: int = 0
+    workers: int = 0                   # processes over the cells (0: one per CPU, at most 8; 1: serial)
+    min_parallel_chunks: int = 16      # fewer cells run serially (a process pool takes ~1 s to start)
 
 
 def chunk_faces(verts: np.ndarray, faces: np.ndarray, chunk_m: float) -> list[np.ndarray]:
@@ -81,6 +89,31 @@ def _decompose_chunk(verts: np.ndarray, faces: np.ndarray, cfg: DecomposeConfig)
     return [np.asarray(p[0]) for p in parts]
 
 
+def _chunk_job(job: tuple[np.ndarray, np.ndarray, DecomposeConfig]) -> list:
+    coacd.set_log_level("error")  # a spawned worker starts with CoACD's default logging
+    return _decompose_chunk(*job)
+
+
+def _n_workers(cfg: DecomposeConfig, n_chunks: int) -> int:
+    if n_chunks < cfg.min_parallel_chunks:
+        return 1
+    wanted = cfg.workers if cfg.workers > 0 else min(len(os.sched_getaffinity(0)), 8)
+    return max(1, min(wanted, n_chunks))
+
+
+def _chunk_parts(mesh: TriMesh, chunks: list[np.ndarray], cfg: DecomposeConfig, progress: bool):
+    """CoACD pieces of every cell, in cell order, serially or in a spawned process pool."""
+    jobs = ((*compact(mesh.vertices_m, mesh.faces[c]), cfg) for c in chunks)
+    bar = dict(total=len(chunks), desc=f"coacd {mesh.name}", disable=not progress, unit="chunk")
+    workers = _n_workers(cfg, len(chunks))
+    if workers == 1:
+        yield from tqdm(map(_chunk_job, jobs), **bar)
+        return
+    # spawn, not fork: the parent may hold threads (JAX, BLAS) that a forked child would deadlock on
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        yield from tqdm(pool.map(_chunk_job, jobs), **bar)
+
+
 def convex_decompose(mesh: TriMesh, cfg: DecomposeConfig = DecomposeConfig(),
                      progress: bool = True) -> tuple[TriMesh, ...]:
     """Convex pieces (each a closed, outward-oriented ``TriMesh``) covering ``mesh``.
@@ -93,8 +126,8 @@ def convex_decompose(mesh: TriMesh, cfg: DecomposeConfig = DecomposeConfig(),
               if len(c) >= cfg.min_chunk_faces]
     hulls: list[TriMesh] = []
     dropped = 0
-    for c in tqdm(chunks, desc=f"coacd {mesh.name}", disable=not progress, unit="chunk"):
-        for pts in _decompose_chunk(mesh.vertices_m, mesh.faces[c], cfg):
+    for parts in _chunk_parts(mesh, chunks, cfg, progress):
+        for pts in parts:
             hull = valid_hull(pts, cfg.min_volume_m3)
             if hull is None:
                 dropped += 1
@@ -102,5 +135,6 @@ def convex_decompose(mesh: TriMesh, cfg: DecomposeConfig = DecomposeConfig(),
             hulls.append(TriMesh(hull[0], hull[1], name=f"{mesh.name}_hull{len(hulls)}"))
     if progress:
         print(f"[coacd {mesh.name}] {len(chunks)} chunks -> {len(hulls)} hulls "
-              f"({dropped} degenerate dropped) in {time.perf_counter() - t0:.1f}s")
+              f"({dropped} degenerate dropped) in {time.perf_counter() - t0:.1f}s, "
+              f"{_n_workers(cfg, len(chunks))} process(es)")
     return tuple(hulls)

@@ -1,8 +1,11 @@
 """Build or load a ``Scene``: world, collision hulls, compiled MuJoCo model and ESDF, cached.
 
 Scenes are cached under ``$SCENE_CACHE_DIR`` (default ``<repo>/.cache/scenes``), keyed by a hash of
-the world spec, the build parameters and the source code of the ``scenes`` package, so a changed
-pipeline never serves a stale scene. A cached scan loads in seconds.
+the world spec, the build parameters and the source of the modules that build that kind of world
+(``BUILD_SOURCES``), so a changed pipeline never serves a stale scene while an edit to a module that
+only reads scenes (sampling, the CLIs) keeps every cached one. A cached scan loads in seconds.
+
+Scans, OctoMap files and mesh files all get CoACD hulls of their ray meshes for contact.
 """
 
 from __future__ import annotations
@@ -31,15 +34,15 @@ from scenes.fields import (
 )
 from scenes.mjcf import build_spec, world_from_model
 from scenes.registry import WorldSpec, generated_world, parse_world_spec
-from scenes.world import TriMesh, VoxelGrid, World
+from scenes.world import TriMesh, World
 
 _PKG_DIR = Path(__file__).resolve().parent
-MESH_VOXEL_M = 0.05  # voxel size used to derive occupancy from a user-supplied mesh
 
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A built world: ``world``, its CoACD ``hulls`` (scans only), ``esdf`` and MuJoCo model."""
+    """A built world: ``world``, its CoACD ``hulls`` (of scan, OctoMap and mesh-file worlds), ``esdf``
+    and MuJoCo model."""
 
     spec: WorldSpec
     world: World
@@ -68,20 +71,51 @@ def cache_root() -> Path:
     return Path(os.environ.get("SCENE_CACHE_DIR", _PKG_DIR.parent / ".cache" / "scenes"))
 
 
-_NOT_IN_BUILD = ("build.py", "show.py", "__main__.py")  # CLIs: they read scenes, never shape them
+# The modules whose code shapes a built scene (and so its cache entry), each with the world kinds it
+# builds: "*" every kind, "generated" the generated kinds (``WorldSpec.is_generated``), else
+# ``WorldSpec.kind`` names. Only these are hashed into the cache key (``code_version``): world
+# readers and converters, the scan pipeline, surface, TSDF, CoACD decomposition, the MJCF writer,
+# the fields, the world model and the generators. Editing any other module (``NOT_BUILD_SOURCES``:
+# start/goal sampling, the CLIs, the viewer -- they read built scenes, never shape them) keeps every
+# cached scene. A new module that builds scenes must be listed here (tests/test_scene_cache.py fails
+# on a module of scenes/ listed in neither tuple); a listed file that does not exist hashes as absent.
+BUILD_SOURCES = (
+    ("scene.py", "*"),                # build dispatch, build parameters, the cache format
+    ("world.py", "*"),
+    ("fields.py", "*"),
+    ("geometry.py", "*"),             # primitive SDFs of the fields and generators
+    ("mjcf.py", "*"),
+    ("constants.py", "*"),            # the MJCF timestep (mjcf.py) among the paper's constants
+    ("registry.py", "generated"),     # generated_world: spec -> generator
+    ("generators.py", "generated"),
+    ("structured.py", "generated"),   # structured indoor worlds (rooms, corridors, traps)
+    ("floorplan.py", "generated"),    # their floor plans
+    ("decompose.py", "scan octomap mesh"),
+    ("scans/surface.py", "scan octomap mesh"),
+    ("scans/tsdf.py", "scan octomap mesh"),
+    ("scans/pipeline.py", "scan octomap"),
+    ("scans/readers.py", "scan"),
+    ("scans/octomap.py", "octomap"),
+    ("scans/meshes.py", "mesh"),
+)
+NOT_BUILD_SOURCES = ("__init__.py", "scans/__init__.py", "build.py", "show.py", "summary.py", "sampling.py")
 
 
-_SCAN_ONLY = ("scans/", "decompose.py")  # sources that only scanned worlds depend on
+def build_sources(kind: str) -> tuple[str, ...]:
+    """The ``BUILD_SOURCES`` paths (relative to ``scenes/``) that build a world of ``kind``
+    (a ``WorldSpec.kind``; generated kinds also match "generated")."""
+    generated = WorldSpec(kind, kind).is_generated
+    return tuple(path for path, kinds in BUILD_SOURCES
+                 if kinds == "*" or kind in kinds.split() or (generated and "generated" in kinds.split()))
 
 
-def code_version(scan: bool = True) -> str:
-    """Hash of the ``scenes`` sources that take part in building a scene (scan code only if ``scan``)."""
+def code_version(kind: str = "scan") -> str:
+    """Hash of the sources that build a world of ``kind`` (``build_sources``)."""
     h = hashlib.sha256()
-    for p in sorted(q for q in _PKG_DIR.rglob("*.py") if q.name not in _NOT_IN_BUILD):
-        if not scan and p.relative_to(_PKG_DIR).as_posix().startswith(_SCAN_ONLY):
-            continue
-        h.update(p.relative_to(_PKG_DIR).as_posix().encode())
-        h.update(p.read_bytes())
+    for rel in build_sources(kind):
+        p = _PKG_DIR / rel
+        h.update(rel.encode())
+        h.update(p.read_bytes() if p.is_file() else b"<absent>")
     return h.hexdigest()[:12]
 
 
@@ -99,7 +133,7 @@ def source_fingerprint(spec: WorldSpec) -> str | None:
 
 
 def _cache_key(spec: WorldSpec, params: dict) -> str:
-    code = code_version(scan=spec.kind == "scan")
+    code = code_version(spec.kind)
     blob = json.dumps({"spec": asdict(spec), "params": params, "code": code}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -139,27 +173,6 @@ def _load(path: Path) -> tuple[World, tuple[TriMesh, ...], Esdf]:
     return world, hulls, esdf
 
 
-def _mesh_file_world(path: Path) -> World:
-    """A user mesh file as a world: the mesh for rays, its voxelised volume as occupancy."""
-    import trimesh
-
-    try:
-        tm = trimesh.load(path, force="mesh", process=True)
-    except Exception as e:  # trimesh raises many types on bad files
-        raise ValueError(f"cannot read mesh {path}: {e}") from e
-    if tm.is_empty or len(tm.faces) == 0:
-        raise ValueError(f"mesh {path} has no faces")
-    vox = tm.voxelized(MESH_VOXEL_M)
-    vox = vox.fill() if tm.is_watertight else vox
-    occ = np.pad(vox.matrix, 2)
-    origin = vox.translation - 2 * MESH_VOXEL_M
-    lo, hi = tm.bounds
-    return World(name=str(path), bounds_min_m=tuple(lo), bounds_max_m=tuple(hi),
-                 meshes=(TriMesh(tm.vertices, tm.faces, path.stem),),
-                 occupancy=VoxelGrid(tuple(origin), MESH_VOXEL_M, occ),
-                 meta={"kind": "mesh", "watertight": bool(tm.is_watertight)})
-
-
 def _mjcf_world(path: Path) -> World:
     try:
         model = mujoco.MjModel.from_xml_path(str(path))
@@ -169,25 +182,42 @@ def _mjcf_world(path: Path) -> World:
     return world_from_model(model, str(path))
 
 
-def _scan_world(spec: WorldSpec, data_dir: str | None, progress: bool) -> tuple[World, tuple[TriMesh, ...]]:
+def _hulls(meshes: tuple[TriMesh, ...], progress: bool) -> tuple[TriMesh, ...]:
+    """CoACD convex pieces of ``meshes`` (``scenes.decompose``), for contact."""
     from scenes.decompose import DecomposeConfig, convex_decompose
+
+    return tuple(h for m in meshes for h in convex_decompose(m, DecomposeConfig(), progress=progress))
+
+
+def _scan_world(spec: WorldSpec, data_dir: str | None, progress: bool) -> World:
     from scenes.scans.pipeline import SCAN_WORLDS, ScanConfig, reconstruct_scan, resolve_data_dir
 
     folder = Path(spec.path) if spec.path else resolve_data_dir(data_dir, spec.name) / SCAN_WORLDS[spec.name]
-    world = reconstruct_scan(folder, ScanConfig(), progress=progress)
-    hulls = tuple(h for m in world.meshes for h in convex_decompose(m, DecomposeConfig(), progress=progress))
-    return world, hulls
+    return reconstruct_scan(folder, ScanConfig(), progress=progress)
+
+
+def _octomap_world(spec: WorldSpec, data_dir: str | None, progress: bool) -> World:
+    from scenes.scans.octomap import OctomapConfig, octomap_path, reconstruct_octomap
+
+    path = Path(spec.path) if spec.path else octomap_path(spec.name, data_dir)
+    return reconstruct_octomap(path, OctomapConfig(), progress=progress,
+                               name=None if spec.path else spec.name)
 
 
 def _build_world(spec: WorldSpec, data_dir, keepout, progress) -> tuple[World, tuple[TriMesh, ...]]:
     if spec.is_generated:
         start, goal = keepout if keepout else (None, None)
         return generated_world(spec, start, goal), ()
-    if spec.kind == "mesh":
-        return _mesh_file_world(Path(spec.path)), ()
     if spec.kind == "mjcf":
         return _mjcf_world(Path(spec.path)), ()
-    return _scan_world(spec, data_dir, progress)
+    if spec.kind == "mesh":
+        from scenes.scans.meshes import hull_input, reconstruct_mesh
+
+        world = reconstruct_mesh(Path(spec.path))
+        return world, _hulls(tuple(hull_input(m) for m in world.meshes), progress)
+    world = _octomap_world(spec, data_dir, progress) if spec.kind == "octomap" else \
+        _scan_world(spec, data_dir, progress)
+    return world, _hulls(world.meshes, progress)
 
 
 def load_scene(world: str | WorldSpec, data_dir: str | None = None, keepout=None,

@@ -158,12 +158,15 @@ def test_mesh_world_groups():
 
 
 def test_mesh_file_scene(tmp_path, monkeypatch):
-    """A .ply on disk becomes a scene: ray mesh without contacts, occupancy-based ESDF."""
+    """A .ply on disk becomes a scene: six closing slabs, one ray mesh without contacts, CoACD hulls
+    for contact, and an occupancy-based ESDF."""
     monkeypatch.setenv("SCENE_CACHE_DIR", str(tmp_path / "cache"))
     path = tmp_path / "box.ply"
     trimesh.creation.box(extents=(2.0, 1.0, 1.0)).export(path)
     scene = load_scene(str(path))
     model = scene.model
-    assert model.ngeom == 1 and model.geom_group[0] == GROUP_RAY_MESH and model.geom_contype[0] == 0
+    ray_mesh = [g for g in range(model.ngeom) if model.geom_group[g] == GROUP_RAY_MESH]
+    assert len(ray_mesh) == 1 and model.geom_contype[ray_mesh[0]] == 0
+    assert len(scene.hulls) > 0 and model.ngeom == 6 + 1 + len(scene.hulls)
     assert scene.esdf(np.zeros((1, 3)))[0] < 0  # the watertight box's inside is occupied
     assert len(scene.world.meshes[0].faces) == 12

@@ -216,7 +216,7 @@ def test_synthetic_ray_mesh_closes_observed_free_space(synthetic):
     """Rays from observed free space never escape through the unknown frontier, and every hit lies
     where the occupancy (and so the ESDF) turns occupied: sensor, collisions and fields agree."""
     _, _, world = synthetic
-    grid, max_range_m = world.occupancy, 10.0  # the ray sensor's range (sim.sensor)
+    grid, max_range_m = world.occupancy, 10.0  # the ray sensor's range (sim.sensing.rays)
     free = ~grid.occupied
     origin = np.asarray(grid.origin_m)
     # start points: free voxels at least 2 voxels from any occupied one, all over free space

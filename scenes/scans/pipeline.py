@@ -154,11 +154,15 @@ def _fuse(fmt: str, items: list[Path], cfg: ScanConfig, progress: bool, timings:
     return vol, T, normal, offset
 
 
-def _ray_mesh(vol: TsdfVolume, cfg: ScanConfig, timings: dict,
-              counts: dict) -> tuple[FreeSpace, np.ndarray, np.ndarray]:
-    """Free-space cleanup, marching cubes of its closed boundary, decimation -> (free, verts, faces)."""
+def ray_mesh(vol: TsdfVolume, margin: float, cfg: SurfaceConfig, timings: dict,
+             counts: dict) -> tuple[FreeSpace, np.ndarray, np.ndarray]:
+    """Free-space cleanup, marching cubes of its closed boundary, decimation -> (free, verts, faces).
+
+    ``margin``: the normalised value above which an observed voxel is free (``free_space``);
+    ``timings`` (s) and ``counts`` are filled in. Shared by fused scans and OctoMap worlds.
+    """
     t0 = time.perf_counter()
-    space = free_space(vol, free_margin(vol, cfg.tsdf), cfg.surface)
+    space = free_space(vol, margin, cfg)
     counts["voxels_sealed"], counts["voxels_cleared"] = space.sealed_voxels, space.cleared_voxels
     timings["free_space_cleanup"] = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -166,7 +170,7 @@ def _ray_mesh(vol: TsdfVolume, cfg: ScanConfig, timings: dict,
     counts["faces_marching_cubes"] = len(faces)
     timings["meshing"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    verts, faces = decimate(verts, faces, cfg.surface.target_faces, cfg.surface.decimate_aggressiveness)
+    verts, faces = decimate(verts, faces, cfg.target_faces, cfg.decimate_aggressiveness)
     counts["faces"] = len(faces)
     timings["decimation"] = time.perf_counter() - t0
     return space, verts, faces
@@ -189,7 +193,7 @@ def reconstruct_scan(folder: Path, cfg: ScanConfig = ScanConfig(), progress: boo
     timings: dict[str, float] = {}
     counts: dict[str, int] = {}
     vol, T, normal, offset = _fuse(fmt, items, cfg, progress, timings)
-    space, verts, faces = _ray_mesh(vol, cfg, timings, counts)
+    space, verts, faces = ray_mesh(vol, free_margin(vol, cfg.tsdf), cfg.surface, timings, counts)
     free = space.free  # the occupancy is its complement: the mesh bounds exactly this free space
     meta = {
         "source": "scan", "format": fmt, "folder": folder.name,

@@ -39,6 +39,8 @@ class SurfaceConfig:
 
     min_free_m3: float = 0.05          # smaller free pockets are sealed (a 37 cm cube)
     max_noise_blob_m3: float = 5e-4    # fully observed floaters up to this are noise (8 voxels at 4 cm)
+    max_unknown_speck_m3: float = 0.0  # floaters with unobserved voxels up to this are cleared too (0: none)
+    largest_free_only: bool = False    # keep only the largest free component (the "inside"), seal the rest
     target_faces: int = 200_000        # a 1024-ray sensor needs far fewer; MuJoCo BVH copes
     decimate_aggressiveness: float = 7.0  # fast-simplification default
 
@@ -154,26 +156,33 @@ def free_space(vol: TsdfVolume, margin: float, cfg: SurfaceConfig = SurfaceConfi
     that mesh and occupancy agree (``free == values > margin``):
 
     - free components (6-connected) smaller than ``cfg.min_free_m3`` are sealed: pockets no
-      vehicle fits in, and specks inside unknown space;
+      vehicle fits in, and specks inside unknown space; with ``cfg.largest_free_only`` every
+      component but the largest is sealed too (worlds whose one flyable space is the largest);
     - positive voxels that are not free (0 < tsdf <= margin) keep their value only next to free
       space (they place the surface there), elsewhere they are sealed;
     - obstacle components (26-connected) floating in free space, fully observed (no unknown voxel)
-      and at most ``cfg.max_noise_blob_m3`` in volume are depth noise: set to +1 / free.
+      and at most ``cfg.max_noise_blob_m3`` in volume are depth noise: set to +1 / free; so are
+      floaters holding unobserved voxels up to ``cfg.max_unknown_speck_m3`` (default 0: none), for
+      maps whose ray carving leaves single unobserved voxels amid observed free space (OctoMap).
     """
     known = vol.weight > 0
     values = np.where(known, vol.tsdf, -1.0).astype(np.float32)
     vox3 = vol.voxel_m ** 3
     free0 = values > margin
     labels, n = ndimage.label(free0)
-    keep = np.bincount(labels.ravel(), minlength=n + 1) * vox3 >= cfg.min_free_m3
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    keep = sizes * vox3 >= cfg.min_free_m3
     keep[0] = False
+    if cfg.largest_free_only and n > 0:
+        keep &= sizes == sizes[1:].max()
     free = keep[labels]
     sealed = (values > 0) & ~(free | ((values <= margin) & ndimage.binary_dilation(free)))
     values[sealed] = -1.0
     labels, n = ndimage.label(values <= 0, structure=np.ones((3, 3, 3)))
     size = np.bincount(labels.ravel(), minlength=n + 1)
     unknown = np.bincount(labels.ravel(), weights=(~known).ravel(), minlength=n + 1)
-    noise = (size * vox3 <= cfg.max_noise_blob_m3) & (unknown == 0)
+    noise = ((size * vox3 <= cfg.max_noise_blob_m3) & (unknown == 0)) \
+        | (size * vox3 <= cfg.max_unknown_speck_m3)
     noise[0] = False
     noise[np.concatenate([labels[[0, -1]].ravel(), labels[:, [0, -1]].ravel(),
                           labels[:, :, [0, -1]].ravel()])] = False  # touches the border: outside
