@@ -109,19 +109,6 @@ def draw(rng, lo: float, hi: float) -> float:
     return lo + max(hi - lo, 0.0) * rng.random()
 
 
-def closing_walls(lo_m, hi_m, thickness_m: float) -> tuple[Box, ...]:
-    """Six slabs just outside the box ``[lo_m, hi_m]`` (3,) that close it (floor, ceiling, walls)."""
-    lo, hi = np.asarray(lo_m, float), np.asarray(hi_m, float)
-    c, span = 0.5 * (lo + hi), (hi - lo) + 2 * thickness_m
-    walls = []
-    for axis in range(3):
-        for side in (lo[axis] - 0.5 * thickness_m, hi[axis] + 0.5 * thickness_m):
-            center, size = c.copy(), span.copy()
-            center[axis], size[axis] = side, thickness_m
-            walls.append(Box(tuple(float(v) for v in center), tuple(float(v) for v in size)))
-    return tuple(walls)
-
-
 # ---------------------------------------------------------------- plans (room partitions)
 
 

@@ -15,12 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scenes.geometry import sdf_primitive
+from scenes.geometry import closing_walls, sdf_primitive
 from scenes.structured import (
     DEFAULT_STRUCTURED,
     STRUCTURED_KINDS,
     StructuredConfig,
-    closing_walls,
     generate_structured,
 )
 from scenes.world import Box, Primitive, Sphere, World

@@ -44,14 +44,13 @@ from scenes.floorplan import (
     CORRIDOR,
     Rect,
     Storey,
-    closing_walls,
     draw,
     draw_coord,
     rect_of,
     round_m,
     storey,
 )
-from scenes.geometry import sdf_primitive
+from scenes.geometry import closing_walls, sdf_primitive
 from scenes.world import Box, World
 
 STRUCTURED_KINDS = ("rooms", "rooms2", "corridors", "traps")

@@ -32,9 +32,10 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from scenes.geometry import closing_walls
 from scenes.scans.surface import SurfaceConfig, decimate, free_space
 from scenes.scans.tsdf import TsdfVolume
-from scenes.world import Box, TriMesh, VoxelGrid, World
+from scenes.world import TriMesh, VoxelGrid, World
 
 
 @dataclass(frozen=True)
@@ -59,18 +60,6 @@ def load_trimesh(path: Path):
     if tm.is_empty or len(tm.faces) == 0:
         raise ValueError(f"mesh {path} has no faces")
     return tm
-
-
-def box_walls(lo: np.ndarray, hi: np.ndarray, thickness_m: float) -> tuple[Box, ...]:
-    """Six slabs just outside the box ``[lo, hi]`` (3,) that close it."""
-    centre, span = 0.5 * (lo + hi), (hi - lo) + 2 * thickness_m
-    walls = []
-    for axis in range(3):
-        for side in (lo[axis] - 0.5 * thickness_m, hi[axis] + 0.5 * thickness_m):
-            c, size = centre.copy(), span.copy()
-            c[axis], size[axis] = side, thickness_m
-            walls.append(Box(tuple(float(x) for x in c), tuple(float(x) for x in size)))
-    return tuple(walls)
 
 
 def surface_voxels(tm, origin_m: np.ndarray, voxel_m: float, shape: tuple[int, ...]) -> np.ndarray:
@@ -200,7 +189,7 @@ def reconstruct_mesh(path: str | Path, cfg: MeshConfig = DEFAULT_MESH) -> World:
     free, origin, counts = mesh_occupancy(tm, cfg)
     lo, hi = (np.asarray(b, float) for b in tm.bounds)
     verts, faces = decimate(np.asarray(tm.vertices, float), np.asarray(tm.faces, np.int64), cfg.target_faces)
-    walls = box_walls(lo, hi, cfg.wall_thickness_m)
+    walls = closing_walls(lo, hi, cfg.wall_thickness_m)
     meta = {"kind": "mesh", "watertight": bool(tm.is_watertight), "n_walls": len(walls),
             "voxel_m": cfg.voxel_m, "faces_file": len(tm.faces), "faces": len(faces), **counts,
             "free_volume_m3": float(free.sum() * cfg.voxel_m ** 3)}
