@@ -27,12 +27,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, required=True, help="CSV file (appended, resumable)")
+    # ---- backends (issue 13): sim.eval.batch (lockstep batches), sim.eval.cluster (Ray)
+    ap.add_argument("--backend", choices=("loop", "batch"), default="loop",
+                    help="loop: one episode per process (sim.loop); batch: --batch-size episodes in "
+                         "lockstep per process (sim.eval.batch; point mass, RMP planners)")
+    ap.add_argument("--batch-size", type=int, default=8, help="episodes per batch (--backend batch)")
+    ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                    help="spread the episodes over a Ray cluster: auto, ray://HOST:10001, local; "
+                         "no value = Ray's discovery (RAY_ADDRESS, else a local cluster)")
+    # ---- end of backends
     args = ap.parse_args(argv)
     try:
         cfg = config_from_args(args)
-        build_planner(cfg.planner)  # a bad checkpoint fails here, once, before any worker starts
+        planner = build_planner(cfg.planner)  # a bad checkpoint fails here, once, before any worker starts
+        if args.backend == "batch":  # backends (issue 13): what the batch loop cannot fly fails here
+            from sim.eval.batch import check_supported
+
+            check_supported(cfg, planner)
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        summary = evaluate(cfg, args.runs, args.out, args.jobs)
+        if args.batch_size < 1:
+            raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
+        summary = evaluate(cfg, args.runs, args.out, args.jobs, backend=args.backend,
+                           batch_size=args.batch_size, ray_address=args.ray)
     except (ConfigError, CheckpointError, EvaluationError, ValueError, KeyError, FileNotFoundError) as e:
         print(f"sim.evaluate: error: {str(e).strip().splitlines()[0]}", file=sys.stderr)
         return 2

@@ -12,12 +12,15 @@ existed are taken as the default tree of their planner and settings columns.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import importlib
 import io
 import json
 import multiprocessing as mp
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -29,8 +32,10 @@ from scenes.sampling import SamplingError
 from scenes.scans.pipeline import ScanDataError
 from sim.config import RunConfig, resolve_config
 from sim.configtree import ConfigError, diff_keys
+from sim.episodes import Episode
 from sim.eval.flight import episode_of, fly, result_record
 from sim.eval.stats import success_summary
+from sim.loop import EpisodeResult
 from sim.sensing.rays import SensorConfig
 
 COLUMNS = ("world", "planner", "weights", "dynamics", "protocol", "seed", "noise_std", "n_rays", "max_steps",
@@ -56,16 +61,21 @@ def config_dump_path(csv_path: Path) -> Path:
     return csv_path.with_name(csv_path.name + ".config.json")
 
 
+def episode_row(cfg: RunConfig, episode: Episode, result: EpisodeResult, wall_s: float) -> dict:
+    """The CSV row of a flown episode (``cfg`` with its episode set); every backend writes these."""
+    rec = result_record(cfg, episode, result)
+    row = {k: rec[k] for k in COLUMNS if k in rec}
+    row |= dict(zip(("start_x", "start_y", "start_z"), rec["start"], strict=True))
+    row |= dict(zip(("goal_x", "goal_y", "goal_z"), rec["goal"], strict=True))
+    return row | {"wall_s": round(wall_s, 3)}
+
+
 def run_one(cfg: RunConfig, index: int) -> dict:
     """Fly episode ``index`` without a log; the CSV row."""
     t0 = time.perf_counter()
     cfg = replace(cfg, episode=index)
     episode = episode_of(cfg)
-    rec = result_record(cfg, episode, fly(cfg, episode))
-    row = {k: rec[k] for k in COLUMNS if k in rec}
-    row |= dict(zip(("start_x", "start_y", "start_z"), rec["start"], strict=True))
-    row |= dict(zip(("goal_x", "goal_y", "goal_z"), rec["goal"], strict=True))
-    return row | {"wall_s": round(time.perf_counter() - t0, 3)}
+    return episode_row(cfg, episode, fly(cfg, episode), time.perf_counter() - t0)
 
 
 def _worker(job: tuple[RunConfig, int]) -> dict:
@@ -144,23 +154,54 @@ def _write_dump(path: Path, cfg: RunConfig) -> None:
     config_dump_path(path).write_text(json.dumps(dump, indent=1, sort_keys=True) + "\n")
 
 
-def evaluate(cfg: RunConfig, runs: int, out: Path, jobs: int) -> dict:
+# ---------------------------------------------------------------- backends (issue 13)
+# How the episodes are flown: name -> "module:function(todo, jobs, **options) -> iterator of rows",
+# one row (or {"error": ...}) per (cfg, index) of ``todo``, yielded as episodes finish. ``evaluate``
+# writes them; a backend only flies. ``ray_address`` (sim.eval.cluster) spreads any backend's work
+# over a Ray cluster.
+BACKENDS = {"loop": "sim.eval.runner:pool_rows", "batch": "sim.eval.batch:batch_rows"}
+
+
+def pool_rows(todo: list[tuple[RunConfig, int]], jobs: int, **_) -> Iterator[dict]:
+    """The per-episode loop (``sim.loop``) in ``jobs`` spawned processes, rows as episodes finish."""
+    with mp.get_context("spawn").Pool(max(jobs, 1)) as pool:
+        yield from pool.imap_unordered(_worker, todo)
+
+
+def backend_rows(backend: str, todo: list[tuple[RunConfig, int]], jobs: int,
+                 ray_address: str | None = None, **options) -> Iterator[dict]:
+    """Rows of ``todo`` by ``backend`` (``BACKENDS``), on a Ray cluster when ``ray_address`` is given
+    ("" = Ray's own discovery, see ``sim.eval.cluster``)."""
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if ray_address is not None:
+        from sim.eval.cluster import cluster_rows
+
+        return cluster_rows(todo, ray_address, backend=backend, jobs=jobs, **options)
+    module, function = BACKENDS[backend].split(":")
+    return getattr(importlib.import_module(module), function)(todo, jobs, **options)
+# ---------------------------------------------------------------- end of backends
+
+
+def evaluate(cfg: RunConfig, runs: int, out: Path, jobs: int, backend: str = "loop", **options) -> dict:
     """Fly episodes ``0..runs-1`` not yet in ``out``; the success summary of all of them.
 
-    Raises ``ConfigError`` if ``out`` holds another run, ``EvaluationError`` if an episode fails
-    for an expected reason (the rows finished before it stay in the file)."""
+    ``backend`` and ``options`` (``batch_size``, ``ray_address``) choose how (``backend_rows``); every
+    backend writes the same rows. Raises ``ConfigError`` if ``out`` holds another run,
+    ``EvaluationError`` if an episode fails for an expected reason (the rows finished before it stay
+    in the file)."""
     rows = read_rows(out)
     check_identity(rows, cfg, out)
     _rewrite_clean(out, rows)
     _write_dump(out, cfg)
     done = {int(r["episode"]) for r in rows}
     todo = [(cfg, i) for i in range(runs) if i not in done]
-    with out.open("a", newline="") as f, mp.get_context("spawn").Pool(max(jobs, 1)) as pool:
+    results = backend_rows(backend, todo, jobs, **options)
+    with out.open("a", newline="") as f, contextlib.closing(results):
         writer = csv.DictWriter(f, COLUMNS)
-        for row in tqdm(pool.imap_unordered(_worker, todo), total=len(todo), unit="ep",
+        for row in tqdm(results, total=len(todo), unit="ep",
                         desc=f"{cfg.planner.name}/{cfg.vehicle.dynamics} {cfg.world.spec}"):
             if "error" in row:
-                pool.terminate()
                 raise EvaluationError(f"{row['error']} ({len(rows)} rows kept in {out})")
             writer.writerow(row)
             f.flush()
