@@ -40,6 +40,7 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from scenes.registry import GENERATED_KINDS  # noqa: E402
 from sim.eval.runner import read_rows  # noqa: E402
 from sim.eval.stats import mcnemar_exact, success_summary  # noqa: E402
 
@@ -49,9 +50,13 @@ PAPER_SUCCESS = {("sphere_box:120", "baseline"): 0.75, ("sphere_box:120", "ffn")
                  ("bundlefusion_apt0", "baseline"): 0.60, ("bundlefusion_apt0", "ffn"): 0.74}
 
 
+_FAMILY = re.compile(rf"^({'|'.join(GENERATED_KINDS)}):(\d+):\d+$")
+
+
 def world_family(world: str) -> str:
-    """``sphere_box:120:7`` -> ``sphere_box:120`` (episodes fly successive seeds); scans unchanged."""
-    return re.sub(r"^(sphere_box|planes):(\d+):\d+$", r"\1:\2", world)
+    """``sphere_box:120:7`` -> ``sphere_box:120``, ``rooms:12:503`` -> ``rooms:12`` (episodes fly
+    successive seeds of a generated kind); scans and files unchanged."""
+    return _FAMILY.sub(r"\1:\2", world)
 
 
 def _fmt(x: float, nd: int = 2) -> str:
