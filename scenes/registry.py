@@ -59,13 +59,21 @@ class WorldSpec:
         return self.kind in GENERATED_KINDS
 
 
-# counts and seeds have at most 30 digits: int() of a 4300-digit string raises
-_GEN = re.compile(rf"^({'|'.join(GENERATED_KINDS)}):(\d{{1,30}})(?::(\d{{1,30}}))?$")
-_ALIAS = re.compile(r"^(sb|pl)(\d{1,30})$")
+_GEN = re.compile(rf"^({'|'.join(GENERATED_KINDS)}):(\d+)(?::(\d+))?$")
+_ALIAS = re.compile(r"^(sb|pl)(\d+)$")
+MAX_DIGITS = 18  # of a count or seed: int() of a 4300-digit string raises, and no world needs more
 
 
-def _generated(kind: str, n: int, seed: int) -> WorldSpec:
+def _number(digits: str, what: str, kind: str) -> int:
+    if len(digits.lstrip("0")) > MAX_DIGITS:
+        raise WorldSpecError(f"{kind}: {what} {digits[:24]}... is too large; the obstacle count N must be in "
+                             f"0..{MAX_COUNT[kind]} for {kind} and a seed below 10^{MAX_DIGITS}")
+    return int(digits)
+
+
+def _generated(kind: str, n_text: str, seed_text: str | None) -> WorldSpec:
     """The spec of a generated world; raises ``WorldSpecError`` for N above ``MAX_COUNT[kind]``."""
+    n, seed = _number(n_text, "count", kind), _number(seed_text or "0", "seed", kind)
     if n > MAX_COUNT[kind]:
         raise WorldSpecError(f"{kind}:{n}: obstacle count N must be in 0..{MAX_COUNT[kind]} for {kind}")
     return WorldSpec(kind, f"{kind}:{n}:{seed}", n, seed)
@@ -77,10 +85,9 @@ def parse_world_spec(text: str) -> WorldSpec:
     if not s:  # Path("") is the working directory: never take an empty spec for a scan folder
         raise WorldSpecError(f"empty world spec; accepted forms: {', '.join(ACCEPTED_FORMS)}")
     if m := _GEN.match(s):
-        n, seed = int(m.group(2)), int(m.group(3) or 0)
-        return _generated(m.group(1), n, seed)
+        return _generated(m.group(1), m.group(2), m.group(3))
     if m := _ALIAS.match(s):
-        return _generated({"sb": "sphere_box", "pl": "planes"}[m.group(1)], int(m.group(2)), 0)
+        return _generated({"sb": "sphere_box", "pl": "planes"}[m.group(1)], m.group(2), None)
     if s in SCAN_NAMES:
         return WorldSpec("scan", SCAN_NAMES[s])
     if s in OCTOMAP_NAMES:
