@@ -50,13 +50,13 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 from tqdm import tqdm
 
+from scenes.constants import N_RAYS, RAY_RANGE_M
 from scenes.generators import MAX_COUNT
 from training.worlds import (  # noqa: F401  (re-exported: training.probe, tests)
     ALL_KINDS,
     KINDS,
     PreparedWorld,
     WorldJob,
-    cast_rays,
     clearance_labels,
     goal_bounds,
     hash_int,
@@ -65,6 +65,7 @@ from training.worlds import (  # noqa: F401  (re-exported: training.probe, tests
     prepare_world,
     with_clearance,
     world_jobs,
+    world_rays,
     world_seed,
 )
 
@@ -102,8 +103,8 @@ class DatasetConfig:
     inflation_m: float = 0.0                           # geodesic obstacle inflation (dense.yml: 0)
     clearance_saturation_m: float = 0.5                # = scenes.fields.ClearanceFieldConfig defaults
     clearance_min_speed: float = 0.1
-    n_rays: int = 1024                                 # Halton rays
-    max_range_m: float = 10.0                          # L, ray range and scaling
+    n_rays: int = N_RAYS                               # Halton rays
+    max_range_m: float = RAY_RANGE_M                   # L, ray range and scaling
     ray_dtype: str = "float16"                         # 'float16' | 'uint8' (d / L quantised)
     val_fraction: float = 0.1                          # worlds held out, chosen by key hash
 
@@ -175,7 +176,7 @@ def _kept_arrays(prep: PreparedWorld, pts: np.ndarray, label: np.ndarray, cfg: D
 
     prep = with_clearance(prep, cfg)
     label_c, fallback = clearance_labels(prep, pts, label, cfg)
-    rays = cast_rays(compile_world(prep.world), pts, cfg)
+    rays = world_rays(compile_world(prep.world), pts, cfg)
     arrays = {"rays": quantise_rays(rays, cfg), "rel_goal_m": (prep.goal - pts).astype(np.float32),
               "label_dir": label.astype(np.float32), "label_dir_clearance": label_c.astype(np.float32),
               "position_m": pts.astype(np.float32), "goal_m": prep.goal}

@@ -37,7 +37,7 @@ from scenes.sampling import SamplingError
 from scenes.scans.readers import ScanDataError
 from scenes.scene import Scene
 from sim.episodes import make_episode
-from training.dataset import DatasetConfig, PreparedWorld, cast_rays, labelled_positions
+from training.dataset import DatasetConfig, PreparedWorld, labelled_positions, world_rays
 from training.labels import angle_deg
 
 DEFAULT_DATASET = DatasetConfig()  # labelling rules, ray count and range of the shipped weights' data
@@ -64,7 +64,7 @@ def labelled_samples(scene: Scene, goal_m: np.ndarray, geodesic, n: int, rng: np
     prep = PreparedWorld(scene.world, scene.esdf, geodesic, np.asarray(goal_m, float), float("nan"))
     pts, valid, label = labelled_positions(prep, replace(dcfg, samples_per_world=n), rng)
     keep = np.flatnonzero(valid)[:n]
-    return ProbeSamples(cast_rays(scene.model, pts[keep], dcfg), prep.goal - pts[keep], label[keep])
+    return ProbeSamples(world_rays(scene.model, pts[keep], dcfg), prep.goal - pts[keep], label[keep])
 
 
 def direction_errors(model: HaltonDirectionNet, s: ProbeSamples,

@@ -33,6 +33,7 @@ from tqdm import tqdm
 
 from planner.checkpoint import load_model, read_checkpoint, save_checkpoint
 from planner.networks import HaltonDirectionNet, encode_goal, network_config
+from scenes.constants import TOP_K
 from sim.logs.writer import git_state
 from sim.sensing.halton import halton_directions
 from training.dataset import DatasetError, load_manifest, load_split
@@ -56,7 +57,7 @@ class TrainConfig:
     lr_max: float = 8e-3
     grad_clip_norm: float = 0.2        # gradient-norm clip
     weight_decay: float = 0.0          # ffn.yml weight_decay 0
-    top_k: int = 50                    # decoded-direction metric (max_sum50_decoder)
+    top_k: int = TOP_K                 # decoded-direction metric (max_sum50_decoder)
     val_samples: int = 65_536          # fixed validation subset (all if fewer)
     eval_batch: int = 4096
     seed: int = 0

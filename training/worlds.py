@@ -144,7 +144,7 @@ def clearance_labels(p: PreparedWorld, pts: np.ndarray, geodesic: np.ndarray,
     return np.where(bad[:, None], geodesic, label), int(bad.sum())
 
 
-def cast_rays(model, positions_m: np.ndarray, cfg: DatasetConfig) -> np.ndarray:
+def world_rays(model, positions_m: np.ndarray, cfg: DatasetConfig) -> np.ndarray:
     """Ray distances (K, n) in metres from the CPU ``RaySensor`` at each position (K, 3)."""
     from sim.sensing.rays import RaySensor, SensorConfig
 

@@ -199,11 +199,6 @@ def integrate_frame(vol: TsdfVolume, frame: DepthFrame, cfg: TsdfConfig) -> int:
     return len(g)
 
 
-def known_mask(vol: TsdfVolume) -> np.ndarray:
-    """(X, Y, Z) bool: voxels with any observation (in the band, or carved free)."""
-    return vol.weight > 0
-
-
 def free_margin(vol: TsdfVolume, cfg: TsdfConfig) -> float:
     """Normalised TSDF above which an observed voxel is free (``free_margin_vox`` voxels)."""
     return cfg.free_margin_vox * vol.voxel_m / vol.trunc_m
