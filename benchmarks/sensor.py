@@ -25,8 +25,8 @@ from scenes.geometry import sdf_primitives  # noqa: E402
 from scenes.mjcf import compile_world  # noqa: E402
 from scenes.registry import generated_world, parse_world_spec  # noqa: E402
 from scenes.world import TriMesh, World  # noqa: E402
-from sim.sensing.rays import RaySensor, SensorConfig  # noqa: E402
 from sim.sensing.mjx import BatchConfig, BatchRaySensor, MultiWorldBatchSensor, ray_cost  # noqa: E402
+from sim.sensing.rays import RaySensor, SensorConfig  # noqa: E402
 
 
 def free_positions(world: World, n: int, rng: np.random.Generator, margin_m: float = 0.1) -> np.ndarray:
