@@ -1,6 +1,7 @@
-"""Ray sensor throughput: CPU ms per reading (one mj_multiRay call) and MJX batch rays/s.
+"""Ray sensor throughput: CPU ms per reading (one mj_multiRay call), MJX and MuJoCo Warp batch rays/s.
 
     python -m benchmarks.sensor                       # sb120 CPU + synthetic mesh world + MJX
+    python -m benchmarks.sensor --no-mjx --warp gpu   # + MuJoCo Warp rays (BVH) on a GPU (or cpu)
     python -m benchmarks.sensor --world sb120 bf      # a scan is timed only if its scene is cached
     python -m benchmarks.sensor --batch 256 --mjx-world sphere_box:20 --worlds 8
 
@@ -142,6 +143,17 @@ def report_multi(kind: str, n_obst: int, w: int, cfg: SensorConfig, batch: Batch
           f"(first call incl. jit {first:.1f} s)")
 
 
+def report_warp(name: str, world: World, device: str, b: int, rng: np.random.Generator) -> None:
+    from sim.sensing.mjwarp import WarpRays  # lazily: only this report needs Warp
+
+    model = compile_world(world)
+    rays = WarpRays(RaySensor(model), device)
+    faces = int(model.mesh_facenum.sum()) if model.nmesh else 0
+    first, best = _rate(rays.read_batch, free_positions(world, b, rng))
+    print(f"Warp {name:34s} geoms={model.ngeom:5d} faces={faces:7d} B={b:5d} device={device:4s} "
+          f"{b * len(rays.dirs) / best:11.0f} rays/s  (first call incl. BVH/compile {first:.1f} s)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", nargs="+", default=["sb120"], help="world specs for the CPU timing")
@@ -151,6 +163,8 @@ def main() -> None:
     ap.add_argument("--worlds", type=int, default=8, help="worlds in the multi-world batch (W)")
     ap.add_argument("--pairs-log2", type=int, default=25, help="log2 of BatchConfig.max_ray_geom_pairs")
     ap.add_argument("--no-mjx", action="store_true")
+    ap.add_argument("--warp", choices=("cpu", "gpu"), default=None,
+                    help="also time MuJoCo Warp rays (sim.sensing.mjwarp) on this device")
     args = ap.parse_args()
     cfg, rng = SensorConfig(), np.random.default_rng(0)
     for name in args.world:
@@ -161,6 +175,12 @@ def main() -> None:
         report_cpu(world.name, world, cfg, args.reads, rng)
     report_cpu("sphere_box:20 as mesh (synthetic)", meshed(world_of("sphere_box:20")), cfg,
                args.reads, rng)
+    if args.warp:
+        for name in args.world:
+            if (world := world_of(name)) is not None:
+                report_warp(name, world, args.warp, args.batch, rng)
+        report_warp("sphere_box:20 as mesh (synthetic)", meshed(world_of("sphere_box:20")), args.warp,
+                    args.batch, rng)
     if args.no_mjx:
         return
     import jax

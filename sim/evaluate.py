@@ -19,6 +19,7 @@ from sim.config import add_run_arguments, config_from_args
 from sim.configtree import ConfigError
 from sim.eval.flight import build_planner
 from sim.eval.runner import EvaluationError, evaluate
+from sim.sensing.backends import RAY_BACKENDS, TORCH_DEVICES
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,6 +33,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="loop: one episode per process (sim.loop); batch: --batch-size episodes in "
                          "lockstep per process (sim.eval.batch; point mass, RMP planners)")
     ap.add_argument("--batch-size", type=int, default=8, help="episodes per batch (--backend batch)")
+    ap.add_argument("--ray-backend", choices=RAY_BACKENDS, default="cpu",
+                    help="ray backend of --backend batch: cpu (mj_multiRay) or warp (MuJoCo Warp, BVH)")
+    ap.add_argument("--device", choices=tuple(TORCH_DEVICES), default="cpu",
+                    help="where --backend batch casts warp rays and runs the networks")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="spread the episodes over a Ray cluster: auto, ray://HOST:10001, local; "
                          "no value = Ray's discovery (RAY_ADDRESS, else a local cluster)")
@@ -45,10 +50,14 @@ def main(argv: list[str] | None = None) -> int:
 
             check_supported(cfg, planner)
         args.out.parent.mkdir(parents=True, exist_ok=True)
+        if args.backend != "batch" and (args.ray_backend, args.device) != ("cpu", "cpu"):
+            raise ValueError("--ray-backend and --device choose the batch loop's backends; "
+                             "add --backend batch")
         if args.batch_size < 1:
             raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
         summary = evaluate(cfg, args.runs, args.out, args.jobs, backend=args.backend,
-                           batch_size=args.batch_size, ray_address=args.ray)
+                           batch_size=args.batch_size, ray_address=args.ray, rays=args.ray_backend,
+                           device=args.device)
     except (ConfigError, CheckpointError, EvaluationError, ValueError, KeyError, FileNotFoundError) as e:
         print(f"sim.evaluate: error: {str(e).strip().splitlines()[0]}", file=sys.stderr)
         return 2

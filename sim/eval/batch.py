@@ -5,9 +5,10 @@
 per episode, the one ``sim.loop.run_episode`` returns. Per step, over the episodes still running:
 
 - sense: one reading per episode, grouped by scene: the episodes of one world share one
-  ``RayBackend`` (``read_batch(origins (B, 3)) -> raw ranges (B, N)``). ``CpuRays`` is the sensor's
-  ``mj_multiRay`` over its octant cull, one origin after another (MuJoCo casts from one point per
-  call); a GPU backend (MJX, MuJoCo Warp) slots in there. Each episode's noise comes from its own
+  ``RayBackend`` (``sim.sensing.backends``: ``read_batch(origins (B, 3)) -> raw ranges (B, N)``).
+  ``cpu`` is the sensor's ``mj_multiRay`` over its octant cull, one origin after another (MuJoCo
+  casts from one point per call); ``warp`` casts all B x N rays in one MuJoCo Warp launch over a
+  BVH, on the CPU or a GPU (``--ray-backend warp --device gpu``). Each episode's noise comes from its own
   ``noise_rng`` stream, drawn as ``RaySensor.read`` draws it;
 - plan: the raycast obstacle RMP, the goal RMP and the resolve ``(A_obs + I)⁺ (Af_obs + f_goal)``
   vectorised over the batch in NumPy (``obstacle_batch``, ``goal_batch``, ``resolve_batch``); the goal
@@ -41,11 +42,11 @@ compares steps/s with the per-episode loop.
 from __future__ import annotations
 
 import copy
+import functools
 import os
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
-from typing import Protocol
 
 import numpy as np
 import torch
@@ -62,43 +63,10 @@ from sim.configtree import ConfigError, identity_dict
 from sim.episodes import Episode
 from sim.eval.flight import build_planner, episode_of, noise_rng
 from sim.loop import EpisodeConfig, EpisodeResult, Outcome, step_budget
-from sim.sensing.rays import OctantCull, RaySensor, SensorConfig, check_origin, finalize
+from sim.sensing.backends import TORCH_DEVICES, CpuRays, RayBackend, ray_backend
+from sim.sensing.rays import RaySensor, SensorConfig, finalize
 from sim.vehicles import PointMassConfig, make_vehicle
 from sim.vehicles.base import Vehicle, segment_hits_scene, trapezoid_step
-
-# ---------------------------------------------------------------- rays
-
-
-class RayBackend(Protocol):
-    """The sensor's rays in one scene, cast from many origins.
-
-    ``dirs`` (N, 3): world-frame unit directions (the sensor's Halton set). ``read_batch(origins_m)``:
-    origins (B, 3) m, world frame -> raw ranges (B, N) m along ``dirs``, negative on a miss
-    (``mj_multiRay``'s convention; ``sim.sensing.rays.finalize`` turns them into readings).
-    """
-
-    dirs: np.ndarray
-
-    def read_batch(self, origins_m: np.ndarray) -> np.ndarray:
-        ...
-
-
-class CpuRays:
-    """``RayBackend`` on the CPU: the ``RaySensor``'s model, geom poses and octant cull, one
-    ``mj_multiRay`` pass per origin, so each row is the raw range ``sensor.read`` finalizes."""
-
-    def __init__(self, sensor: RaySensor):
-        self.sensor, self.dirs = sensor, sensor.dirs
-        self._cull = OctantCull(sensor.model, sensor.data, sensor.dirs)
-        self._geomid = np.empty(len(sensor.dirs), np.int32)
-
-    def read_batch(self, origins_m: np.ndarray) -> np.ndarray:
-        s = self.sensor
-        out = np.empty((len(origins_m), len(self.dirs)))
-        for row, origin in zip(out, origins_m, strict=True):
-            self._cull.cast(s.model, s.data, check_origin(origin), row, self._geomid, s.cfg.max_range_m,
-                            s.exclude_body)
-        return out
 
 
 class RowStreams:
@@ -454,9 +422,10 @@ def run_batch(cfg: RunConfig, episodes: list[Episode], planner: RmpPlanner | Non
 # ---------------------------------------------------------------- the evaluation backend
 
 
-def batch_worker(jobs: list[tuple[RunConfig, int]]) -> list[dict]:
-    """CSV rows of ``jobs`` ((cfg, episode index), one cfg), flown as one batch; on an expected error
-    one ``{"error": ...}`` row, as ``sim.eval.runner``'s worker reports it."""
+def batch_worker(jobs: list[tuple[RunConfig, int]], rays: str = "cpu", device: str = "cpu") -> list[dict]:
+    """CSV rows of ``jobs`` ((cfg, episode index), one cfg), flown as one batch with ray backend ``rays``
+    on ``device`` (``ray_backend``; the networks run there too); on an expected error one
+    ``{"error": ...}`` row, as ``sim.eval.runner``'s worker reports it."""
     from sim.eval.runner import EXPECTED_ERRORS, episode_row
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -465,7 +434,8 @@ def batch_worker(jobs: list[tuple[RunConfig, int]]) -> list[dict]:
     try:
         for c in cfgs:
             episodes.append(episode_of(c))
-        results = run_batch(jobs[0][0], episodes)
+        results = run_batch(jobs[0][0], episodes, rays=ray_backend(rays, device),
+                            device=TORCH_DEVICES[device])
     except EXPECTED_ERRORS as e:
         where = f"episode {cfgs[len(episodes)].episode}" if len(episodes) < len(cfgs) else \
             f"episodes {', '.join(str(c.episode) for c in cfgs)}"
@@ -480,16 +450,19 @@ def chunks(todo: list, size: int) -> list[list]:
     return [todo[i:i + size] for i in range(0, len(todo), size)]
 
 
-def batch_rows(todo: list[tuple[RunConfig, int]], jobs: int, batch_size: int = 8, **_) -> Iterator[dict]:
+def batch_rows(todo: list[tuple[RunConfig, int]], jobs: int, batch_size: int = 8, rays: str = "cpu",
+               device: str = "cpu", **_) -> Iterator[dict]:
     """Rows of ``todo`` in batches of ``batch_size``, each batch's rows as it finishes; ``jobs`` > 1
-    spreads the batches over that many processes (spawned), 1 flies them in this process."""
-    parts = chunks(todo, batch_size)
+    spreads the batches over that many processes (spawned), 1 flies them in this process; ``rays`` and
+    ``device`` as ``batch_worker``."""
+    parts, work = chunks(todo, batch_size), functools.partial(batch_worker, rays=rays, device=device)
+    ray_backend(rays, device)  # an unknown name fails here, once
     if jobs <= 1 or len(parts) <= 1:
         for part in parts:
-            yield from batch_worker(part)
+            yield from work(part)
         return
     import multiprocessing as mp
 
     with mp.get_context("spawn").Pool(min(jobs, len(parts))) as pool:
-        for rows in pool.imap_unordered(batch_worker, parts):
+        for rows in pool.imap_unordered(work, parts):
             yield from rows
