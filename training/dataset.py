@@ -261,7 +261,7 @@ def build_shards(out: Path, cfg: DatasetConfig, jobs: list[WorldJob], n_jobs: in
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo), desc="worlds", unit="world", disable=not progress)
     work = [(j, cfg, str(out)) for j in todo]
-    if n_jobs <= 1:
+    if n_jobs <= 1 or not todo:  # nothing to build: no worker pool to start
         results = map(_build_one, work)
         _collect(results, stats, bar)
     else:

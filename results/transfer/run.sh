@@ -2,6 +2,7 @@
 # The transfer study on the structured split (TEST_SPECS.md): every planner of PLANNERS on every kind,
 # random protocol, 2000 steps, then the paired table against the baseline.
 #   PLANNERS  default "baseline expert ffn ffn_modes"     RUNS  episodes per kind (test 100, dev 50)
+#             (the eighth session's test split: PLANNERS="baseline ffn expert", then PLANNERS=ffn_mix)
 #   DEV=1     the development split (seeds 500+) instead of the frozen test split (seeds 1000+)
 #   JOBS      worker processes (default: all cores)
 set -euo pipefail
@@ -16,3 +17,4 @@ for spec in "rooms:12" "corridors:6" "traps:6"; do
 done
 python -m sim.report table "$out"/*.csv --out "$out/table.md"
 python -m sim.report paired "$out"/*.csv --ref baseline --out "$out/paired.md"
+python -m sim.report paired "$out"/*.csv --ref ffn --out "$out/paired_vs_ffn.md"   # new weights vs shipped
