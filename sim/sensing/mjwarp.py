@@ -21,7 +21,6 @@ the scene is static, so one ``Data`` serves every origin.
 
 from __future__ import annotations
 
-import mujoco
 import mujoco_warp as mjw
 import numpy as np
 import warp as wp
@@ -94,14 +93,3 @@ class WarpRays:
                      self._dist, self._geomid, self._normal, rc=self._rc)
             raw = self._dist.numpy()
         return raw.reshape(len(o), len(self.dirs)).astype(np.float64)
-
-    def geom_ids(self) -> np.ndarray:
-        """(B, N) geom id of each ray of the last ``read_batch`` (-1 = miss), for tests."""
-        return self._geomid.numpy().reshape(self._n_origins, len(self.dirs))
-
-
-def cast_model(model: mujoco.MjModel, origins_m: np.ndarray, device: str = "cpu",
-               exclude_body: int = -1) -> np.ndarray:
-    """(B, N) raw ranges of the default sensor's rays in ``model`` from ``origins_m`` (B, 3): a one-off
-    ``WarpRays`` (``benchmarks``, tests)."""
-    return WarpRays(RaySensor(model, exclude_body=exclude_body), device).read_batch(origins_m)
