@@ -36,7 +36,10 @@ from tqdm import tqdm
 from planner.checkpoint import CheckpointError, load_model, save_checkpoint
 from planner.learned import limit_threads
 from planner.networks import HaltonDirectionNet, LearnedDirection, network_config
+from scenes.generators import PAPER_KINDS
+from training.dataset import DatasetConfig
 from training.labels import bce_loss, label_indices
+from training.worlds import ALL_KINDS, WorldJob, world_seed
 from training.rollouts import RolloutConfig, chunk_rollouts, rollout_world
 
 
@@ -58,6 +61,7 @@ class DaggerConfig:
     jobs: int = max(os.cpu_count() or 1, 1)
     device: str = "auto"
     rollout: RolloutConfig = RolloutConfig()
+    kinds: tuple[str, ...] = PAPER_KINDS  # world kinds, taken in turn; the paper's: sphere_box, planes
 
 
 def rnn_from_ffn(ffn: HaltonDirectionNet, out_gate_bias: float) -> HaltonDirectionNet:
@@ -152,15 +156,21 @@ def train_round(model, opt, ch: Chunks, cfg: DaggerConfig, gen: torch.Generator,
 
 
 def world_list(cfg: DaggerConfig, count: int, offset: int) -> list[tuple[str, int]]:
-    """Deterministic (world spec, rollout seed) pairs, alternating sphere-box and plane worlds."""
-    rng = np.random.default_rng([cfg.seed, offset])
+    """Deterministic (world spec, rollout seed) pairs, taking ``cfg.kinds`` in turn.
+
+    Obstacle counts are drawn from the dense dataset's ranges (``DatasetConfig.<kind>_counts``).
+    The paper kinds keep their seeds ``100_000 + offset + i``; a structured kind's generator seed is
+    hashed (``training.worlds.world_seed``, >= ``EVAL_SEED_LIMIT``), so no rollout world is a
+    development or test world of the transfer study.
+    """
+    rng, counts = np.random.default_rng([cfg.seed, offset]), DatasetConfig()
     out = []
     for i in range(count):
-        if i % 2 == 0:
-            spec = f"sphere_box:{int(rng.choice(np.arange(50, 201, 10)))}:{100_000 + offset + i}"
-        else:
-            spec = f"planes:{int(rng.choice(np.arange(25, 101, 5)))}:{100_000 + offset + i}"
-        out.append((spec, cfg.seed * 1_000_003 + offset + i))
+        kind = cfg.kinds[i % len(cfg.kinds)]
+        n = int(rng.choice(np.asarray(counts.counts(kind))))
+        seed = (100_000 + offset + i if kind in PAPER_KINDS
+                else world_seed(WorldJob(kind, n, 1_000_000 + offset + i)))
+        out.append((f"{kind}:{n}:{seed}", cfg.seed * 1_000_003 + offset + i))
     return out
 
 
@@ -215,11 +225,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-steps", type=int, default=d.rollout.max_steps)
     ap.add_argument("--lr", type=float, default=d.lr)
     ap.add_argument("--device", default=d.device)
+    ap.add_argument("--kinds", nargs="+", default=list(d.kinds), choices=ALL_KINDS,
+                    help="world kinds of the rollouts, taken in turn (default: the paper's)")
     a = ap.parse_args(argv)
     cfg = DaggerConfig(init=a.init, out=a.out, rounds=a.rounds, initial_worlds=a.initial_worlds,
                        worlds_per_round=a.worlds_per_round, val_worlds=a.val_worlds,
                        epochs_per_round=a.epochs_per_round, batch_chunks=a.batch_chunks, lr=a.lr,
-                       seed=a.seed, jobs=a.jobs, device=a.device,
+                       seed=a.seed, jobs=a.jobs, device=a.device, kinds=tuple(a.kinds),
                        rollout=RolloutConfig(max_steps=a.max_steps))
     try:
         history = run_dagger(cfg)
