@@ -25,6 +25,6 @@ timeout --signal=INT "${DAGGER_S:-1100}" python -m training.dagger --init "${INI
 echo "dagger exit $? $(date +%T)"
 grep '^{' "$OUT/dagger.log" > "$OUT/dagger.jsonl"
 if [ "${BENCH:-1}" = 1 ]; then  # the batch closed loop with the network on the GPU (CPU rays)
-  python -m benchmarks.batch --planners ffn --sizes 64 256 --steps 100 --device gpu >> "$OUT/bench.out" 2>&1
+  python -m benchmarks.batch --planners ffn --sizes 256 --steps 30 --device gpu >> "$OUT/bench.out" 2>&1
 fi
 echo "done $(date +%T)"
