@@ -60,3 +60,22 @@ def test_dagger_round_trip_on_tiny_worlds(tmp_path):
     assert all(torch.equal(v, ffn_sd[k]) for k, v in sd.items() if not k.startswith("lstm."))  # frozen
     fresh = rnn_from_ffn(ffn, cfg.out_gate_bias).state_dict()
     assert any(not torch.equal(sd[k], fresh[k]) for k in sd if k.startswith("lstm."))         # trained
+
+
+def test_world_list_takes_kinds_in_turn_and_keeps_test_seeds_out():
+    from training.dagger import world_list
+    from training.dataset import DatasetConfig
+    from training.worlds import EVAL_SEED_LIMIT
+    kinds = ("sphere_box", "planes", "rooms", "corridors", "traps")
+    worlds = world_list(DaggerConfig(kinds=kinds), 10, 0)
+    assert [w.split(":")[0] for w, _ in worlds] == list(kinds) * 2
+    for spec, _ in worlds:
+        kind, n, seed = spec.split(":")
+        assert int(n) in DatasetConfig().counts(kind)
+        if kind in ("rooms", "corridors", "traps"):   # dev/test worlds fly seeds 500 + i, 1000 + i
+            assert int(seed) >= EVAL_SEED_LIMIT
+    # the paper's default is unchanged: sphere-box and plane worlds in turn, seeds 100_000 + i
+    default = world_list(DaggerConfig(), 4, 0)
+    assert [w for w, _ in default][1] == f"planes:{default[1][0].split(':')[1]}:100001"
+    assert [w.split(":")[0] for w, _ in default] == ["sphere_box", "planes"] * 2
+    assert world_list(DaggerConfig(kinds=kinds), 10, 0) == worlds          # deterministic

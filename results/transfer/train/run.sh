@@ -6,7 +6,7 @@
 # shared 2-core machine. The best validation checkpoints ship as planner/weights/ffn_ft.pt
 # (geodesic label) and ffn_ftc.pt (clearance label); their per-epoch logs are the .jsonl files here.
 set -euo pipefail
-cd "$(dirname "$0")/../.."
+cd "$(dirname "$0")/../../.."
 python -m training.dataset --out runs/cpu_ft/data --seeds 2 --structured-seeds 6 \
   --kinds "sphere_box planes rooms corridors traps" --samples-per-world 256 --jobs 2 --no-progress
 for label in geodesic clearance; do

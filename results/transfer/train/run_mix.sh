@@ -8,7 +8,7 @@
 # its per-epoch log is ffn_mix_geodesic.jsonl here.
 #   TRAIN_S  wall-clock cap of the fine-tune (default 1500)
 set -euo pipefail
-cd "$(dirname "$0")/../.."
+cd "$(dirname "$0")/../../.."
 run=runs/cpu_big
 python -m training.dataset --out "$run/data" --seeds 10 --structured-seeds 180 \
   --kinds "sphere_box planes rooms corridors traps" --samples-per-world 256 --jobs 2 --no-progress
