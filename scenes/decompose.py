@@ -95,7 +95,9 @@ def _chunk_job(job: tuple[np.ndarray, np.ndarray, DecomposeConfig]) -> list:
 
 
 def _n_workers(cfg: DecomposeConfig, n_chunks: int) -> int:
-    if n_chunks < cfg.min_parallel_chunks:
+    """Processes for ``n_chunks`` cells; 1 inside a daemonic worker (an evaluation pool building a
+    scene on a cold cache), which may not start children of its own."""
+    if n_chunks < cfg.min_parallel_chunks or multiprocessing.current_process().daemon:
         return 1
     wanted = cfg.workers if cfg.workers > 0 else min(len(os.sched_getaffinity(0)), 8)
     return max(1, min(wanted, n_chunks))

@@ -444,3 +444,18 @@ def test_corrupt_png_is_clear_error(tmp_path):
     with pytest.raises(ScanDataError, match="cannot read depth image .*depth_00.png") as exc:
         reconstruct_scan(tmp_path, progress=False)
     _one_line(exc)
+
+
+def _workers_in_pool(_: int) -> int:
+    from scenes.decompose import DecomposeConfig, _n_workers
+    return _n_workers(DecomposeConfig(workers=4, min_parallel_chunks=1), 10)
+
+
+def test_decomposition_runs_serially_inside_an_evaluation_worker():
+    # A scan converted on a cold cache inside sim.evaluate's (daemonic) pool may not start a pool of
+    # its own ("daemonic processes are not allowed to have children"): it runs its cells serially.
+    import multiprocessing as mp
+    from scenes.decompose import DecomposeConfig, _n_workers
+    assert _n_workers(DecomposeConfig(workers=4, min_parallel_chunks=1), 10) == 4
+    with mp.get_context("spawn").Pool(1) as pool:
+        assert pool.map(_workers_in_pool, [0]) == [1]
