@@ -16,8 +16,16 @@ two opposite modes (left or right around a wall) that average points between the
   ``switch_margin`` (hysteresis); on the first step, or when the kept mode has vanished, the heaviest.
   Modes lighter than ``min_mode_mass`` are ignored (the heaviest never is).
 
+A ``TrailConfig`` with ``weight > 0`` (issue 12, the ninth session; the ``*_trail`` planners)
+discounts the modes by where the vehicle has been: an odometry-only breadcrumb trail, no map of
+the world. A crumb is dropped whenever the vehicle is ``spacing_m`` from the last one; a mode's
+*visits* are the crumbs within ``radius_m`` of the point ``probe_m`` ahead along its direction, and
+``select_mode`` weighs it by ``mass / (1 + weight * visits)`` instead of its mass
+(``trail_score``). A mode back into explored space loses to one into unexplored space, which is
+what breaks the long cycles the learned planners fly between rooms; a lone mode is followed.
+
 The decoded direction is the chosen mode's mean direction. ``ModeDecoder`` carries the previous
-choice over an episode. Both kernels are compiled (numba): a few µs per 40 ms step for k = 50.
+choice (and the trail) over an episode. Both kernels are compiled (numba): a few µs per 40 ms step for k = 50.
 Directions are unit vectors (n, 3), world frame; probabilities (n,) sum to 1.
 """
 
@@ -76,6 +84,26 @@ class DecodeConfig:
         return math.cos(math.radians(self.keep_angle_deg))
 
 
+@dataclass(frozen=True)
+class TrailConfig:
+    """The breadcrumb discount of mode selection (module doc); ``weight`` 0: none (the default)."""
+
+    weight: float = 0.0          # score = mass / (1 + weight * visits)
+    spacing_m: float = 0.5       # a crumb every 0.5 m of travel (~12 planner steps at 1 m/s)
+    probe_m: float = 1.5         # a mode's visits are counted this far ahead along it ...
+    radius_m: float = 1.0        # ... within this radius (a doorway is 0.8-1.2 m wide)
+
+    def __post_init__(self) -> None:
+        for name in ("weight", "spacing_m", "probe_m", "radius_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"TrailConfig.{name} must be a finite number >= 0, got {v!r}")
+        if self.spacing_m == 0.0:
+            raise ValueError("TrailConfig.spacing_m must be > 0")
+
+
+DEFAULT_TRAIL = TrailConfig()                # no trail: every planner but the ``*_trail`` ones
+TRAIL = TrailConfig(weight=1.0)              # the ``*_trail`` planners (chosen on the development split)
 DEFAULT_DECODE = DecodeConfig()              # rmp_dl's top-50 decoding: the shipped results
 MODES_DECODE = DecodeConfig(mode="modes")    # the ``*_modes`` planners
 
@@ -170,23 +198,45 @@ class ModeChoice(NamedTuple):
 
 
 class ModeDecoder:
-    """``mode="modes"`` decoding with the previous choice as per-episode state (``reset``)."""
+    """Mode selection with the previous choice (and, with a ``TrailConfig``, the crumbs: world
+    frame, metres) as per-episode state (``reset``)."""
 
-    def __init__(self, cfg: DecodeConfig, directions: np.ndarray):
-        self.cfg = cfg
+    def __init__(self, cfg: DecodeConfig, directions: np.ndarray, trail: TrailConfig = DEFAULT_TRAIL):
+        self.cfg, self.trail = cfg, trail
         self.directions = np.ascontiguousarray(directions, np.float64)
         self._cluster_cos, self._keep_cos = cfg.cluster_cos, cfg.keep_cos
         self._prev = np.zeros(3)
-        self.decode(np.full(len(self.directions), 1.0 / len(self.directions), np.float32))  # compile now
+        self._crumbs: list[np.ndarray] = []
+        self.decode(np.full(len(self.directions), 1.0 / len(self.directions), np.float32), np.zeros(3))
         self.reset()
 
     def reset(self) -> None:
         self._prev = np.zeros(3)
+        self._crumbs = []
 
-    def decode(self, probs: np.ndarray) -> ModeChoice:
-        """The chosen mode of ``probs`` (n,) (float32 or float64) given the previous choice."""
+    def decode(self, probs: np.ndarray, position_m: np.ndarray | None = None) -> ModeChoice:
+        """The chosen mode of ``probs`` (n,) (float32 or float64) given the previous choice; with a
+        trail, ``position_m`` (3,) world frame is where the vehicle is now (required)."""
         dirs, mass = cluster_modes(probs, self.directions, self.cfg.top_k, self._cluster_cos)
-        i, switched, n = select_mode(dirs, mass, self._prev, self._keep_cos, self.cfg.switch_margin,
+        score = mass
+        if self.trail.weight > 0.0:
+            if position_m is None:
+                raise ValueError("ModeDecoder: a trail needs the vehicle's position")
+            p = np.asarray(position_m, np.float64)
+            if not self._crumbs or np.linalg.norm(p - self._crumbs[-1]) >= self.trail.spacing_m:
+                self._crumbs.append(p.copy())
+            score = trail_score(dirs, mass, np.asarray(self._crumbs), p, self.trail)
+        i, switched, n = select_mode(dirs, score, self._prev, self._keep_cos, self.cfg.switch_margin,
                                      self.cfg.min_mode_mass)
         self._prev = dirs[i]
         return ModeChoice(dirs[i], n, switched, dirs, mass)
+
+
+def trail_score(mode_dirs: np.ndarray, mode_mass: np.ndarray, crumbs_m: np.ndarray,
+                position_m: np.ndarray, trail: TrailConfig) -> np.ndarray:
+    """``mass / (1 + weight * visits)`` (m,): a mode's visits are the crumbs (c, 3) within
+    ``radius_m`` of ``position_m + probe_m * mode_dir`` (mode_dirs (m, 3) unit, world frame)."""
+    probes = position_m[None, :] + trail.probe_m * mode_dirs                           # (m, 3)
+    d2 = ((probes[:, None, :] - crumbs_m[None, :, :]) ** 2).sum(-1)                    # (m, c)
+    visits = (d2 <= trail.radius_m ** 2).sum(1)
+    return mode_mass / (1.0 + trail.weight * visits)

@@ -20,7 +20,7 @@ import torch
 from threadpoolctl import threadpool_limits
 
 from planner.checkpoint import load_model
-from planner.decoding import DEFAULT_DECODE, MODES_DECODE, DecodeConfig
+from planner.decoding import DEFAULT_DECODE, DEFAULT_TRAIL, MODES_DECODE, TRAIL, DecodeConfig, TrailConfig
 from planner.networks import ARCHS, LearnedDirection
 from planner.policies import DEFAULT_GOAL, DEFAULT_OBSTACLE, GoalConfig, ObstacleConfig
 from planner.raymemory import DEFAULT_MEMORY, RayMemoryConfig
@@ -58,10 +58,14 @@ def limit_threads(n: int) -> None:
     threadpool_limits(n, user_api="blas")
 
 
-def planner_label(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE) -> str:
+def planner_label(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE,
+                  trail: TrailConfig = DEFAULT_TRAIL) -> str:
     """Registry name of network ``name`` through ``engine``: ``ffn`` (float32 NumPy), ``ffn_int8``...,
-    with ``_modes`` appended under mode selection (``ffn_modes``)."""
+    with ``_modes`` appended under mode selection (``ffn_modes``), ``_trail`` under mode selection
+    with a breadcrumb trail (``ffn_mix_trail``)."""
     label = name if engine == "numpy" else f"{name}_{engine}"
+    if trail.weight > 0.0:
+        return f"{label}_trail"
     return label if decode.mode == "topk" else f"{label}_{decode.mode}"
 
 
@@ -69,7 +73,8 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
                     decode: DecodeConfig = DEFAULT_DECODE, arch: str | None = None,
                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
                     rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
-                    engine: str = "numpy", memory: RayMemoryConfig = DEFAULT_MEMORY) -> RmpPlanner:
+                    engine: str = "numpy", memory: RayMemoryConfig = DEFAULT_MEMORY,
+                    trail: TrailConfig = DEFAULT_TRAIL) -> RmpPlanner:
     """Planner ``name`` from ``checkpoint`` (default: the shipped weights); raises CheckpointError.
 
     Batch-1 inference gains nothing from intra-op threads and loses much to oversubscription when
@@ -77,22 +82,26 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
     to 1 (the paper's single-thread query); ``threads=None`` leaves them alone. ``engine`` picks
     the query path (``LearnedDirection``): ``"numpy"`` (default: float32, the shipped results),
     ``"int8"`` (int8 weights, the ``<name>_int8`` planners) or ``"torch"``. ``decode`` turns the
-    network's distribution into the direction (``planner.decoding``: rmp_dl's top-50 mean by default).
+    network's distribution into the direction (``planner.decoding``: rmp_dl's top-50 mean by default);
+    ``trail`` discounts mode selection's modes by the vehicle's own breadcrumbs (``planner.decoding``).
     ``arch`` is the network type when ``name`` names other weights of it (``NAMED_WEIGHTS``).
     """
     if threads is not None:
         limit_threads(threads)
     model, _ = load_model(checkpoint or weights_path(name), expect_arch=arch or name)
-    return RmpPlanner(planner_label(name, engine, decode), LearnedDirection(model, decode, engine, memory),
+    return RmpPlanner(planner_label(name, engine, decode, trail),
+                      LearnedDirection(model, decode, engine, memory, trail),
                       obstacle=obstacle, goal=goal, rmp=rmp, memory=memory)
 
 
-def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE, arch: str | None = None) -> None:
-    """Planner ``name`` (float32), ``name_int8`` or ``name_modes``: the same shipped weights (same
-    identity), another query path or decoding."""
-    register(planner_label(name, engine, decode), available=lambda: weights_path(name).is_file(),
+def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE, arch: str | None = None,
+              trail: TrailConfig = DEFAULT_TRAIL) -> None:
+    """Planner ``name`` (float32), ``name_int8``, ``name_modes`` or ``name_trail``: the same shipped
+    weights (same identity), another query path or decoding."""
+    register(planner_label(name, engine, decode, trail), available=lambda: weights_path(name).is_file(),
              identity=lambda: weights_id(name))(
-        functools.partial(learned_planner, name, engine=engine, decode=decode, arch=arch or name))
+        functools.partial(learned_planner, name, engine=engine, decode=decode, arch=arch or name,
+                          trail=trail))
 
 
 # Other shipped weights of the same architectures, each its own planner (and ``<name>_modes``), so
@@ -105,6 +114,8 @@ for _name in ARCHS:
     _register(_name, "int8")
 for _name in ("ffn", "rnn"):
     _register(_name, "numpy", MODES_DECODE)
+    _register(_name, "numpy", MODES_DECODE, trail=TRAIL)
 for _name, _arch in NAMED_WEIGHTS.items():
     _register(_name, "numpy", arch=_arch)
     _register(_name, "numpy", MODES_DECODE, arch=_arch)
+    _register(_name, "numpy", MODES_DECODE, arch=_arch, trail=TRAIL)

@@ -28,7 +28,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from planner.base import DistributionOutput, PlanOutput, ScalarOutput, VectorOutput
-from planner.decoding import DEFAULT_DECODE, DecodeConfig, ModeChoice, ModeDecoder
+from planner.decoding import DEFAULT_DECODE, DEFAULT_TRAIL, DecodeConfig, ModeChoice, ModeDecoder, TrailConfig
 from planner.npnet import NpState, NumpyNet
 from planner.raymemory import DEFAULT_MEMORY, RayMemory, RayMemoryConfig
 from scenes.constants import N_RAYS, RAY_RANGE_M, TOP_K
@@ -253,14 +253,15 @@ class LearnedDirection:
     float32 activations, compiled: faster again, directions within a few degrees of float32);
     ``"torch"`` runs the module itself (on its device). ``decode`` (``planner.decoding``) turns the
     distribution into the direction: rmp_dl's top-k mean (default) or mode selection, whose
-    previous choice is per-episode state too.
+    previous choice (and, with a ``trail``, its breadcrumbs) is per-episode state too.
     """
 
     needs_geodesic = False
     ENGINES = ("numpy", "int8", "torch")
 
     def __init__(self, model: HaltonDirectionNet, decode: DecodeConfig = DEFAULT_DECODE,
-                 engine: str = "numpy", memory: RayMemoryConfig = DEFAULT_MEMORY):
+                 engine: str = "numpy", memory: RayMemoryConfig = DEFAULT_MEMORY,
+                 trail: TrailConfig = DEFAULT_TRAIL):
         if engine not in self.ENGINES:
             raise ValueError(f"engine must be one of {self.ENGINES}, got {engine!r}")
         if not isinstance(decode, DecodeConfig):
@@ -268,12 +269,14 @@ class LearnedDirection:
         if decode.top_k > model.cfg.n_rays:
             raise ValueError(f"DecodeConfig.top_k={decode.top_k} exceeds the network's "
                              f"{model.cfg.n_rays} directions")
+        if trail.weight > 0.0 and decode.mode == "topk":
+            raise ValueError("LearnedDirection: a trail discounts modes; it needs DecodeConfig(mode='modes')")
         self.model = model.eval()
-        self.decode_cfg, self.top_k = decode, decode.top_k
+        self.decode_cfg, self.top_k, self.trail_cfg = decode, decode.top_k, trail
         self.engine = engine
         self._np = NumpyNet(model) if engine == "numpy" else _quant_net(model) if engine == "int8" else None
         self._modes = None if decode.mode == "topk" else \
-            ModeDecoder(decode, model.directions.detach().cpu().numpy().astype(np.float64))
+            ModeDecoder(decode, model.directions.detach().cpu().numpy().astype(np.float64), trail)
         self._state: LstmState | NpState | None = None
         self._dirs_checked = False
         self._memory = RayMemory(model.directions.detach().cpu().numpy().astype(np.float64), memory)
@@ -285,20 +288,22 @@ class LearnedDirection:
         if self._modes is not None:
             self._modes.reset()
 
-    def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray) -> DirectionStep:
-        """``rays_m`` (n,) metres along the Halton directions (inf = no hit); ``rel_goal_m`` (3,)."""
+    def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray,
+             position_m: np.ndarray | None = None) -> DirectionStep:
+        """``rays_m`` (n,) metres along the Halton directions (inf = no hit); ``rel_goal_m`` (3,);
+        ``position_m`` (3,) world frame, needed by the trail of ``DecodeConfig(mode="trail")``."""
         if self._np is not None:
             out = self._np.step(rays_m, rel_goal_m, self._state)
             self._state = out.state
             direction, probs = self._np.decode(out.logits, self.top_k)
-            return self._by_mode(DirectionStep(direction, probs, out.lstm_influence))
-        return self._by_mode(self._torch_step(rays_m, rel_goal_m))
+            return self._by_mode(DirectionStep(direction, probs, out.lstm_influence), position_m)
+        return self._by_mode(self._torch_step(rays_m, rel_goal_m), position_m)
 
-    def _by_mode(self, s: DirectionStep) -> DirectionStep:
+    def _by_mode(self, s: DirectionStep, position_m: np.ndarray | None) -> DirectionStep:
         """With mode selection, the step's direction is its chosen mode's; top-k: ``s`` itself."""
         if self._modes is None:
             return s
-        choice = self._modes.decode(s.probs)
+        choice = self._modes.decode(s.probs, position_m)
         return s._replace(direction=choice.direction, mode=choice)
 
     @torch.inference_mode()
@@ -319,7 +324,7 @@ class LearnedDirection:
         if not self._dirs_checked:
             self._check_range(obs.max_range_m)
         rays = self._memory.ranges(obs)  # other sensors' rays -> the network's directions (planner.raymemory)
-        s = self.step(rays, np.asarray(goal_m, float) - obs.position_m)
+        s = self.step(rays, np.asarray(goal_m, float) - obs.position_m, obs.position_m)
         dirs = obs.ray_dirs if rays is obs.ray_distance_m else self._memory.dirs
         outputs: tuple[PlanOutput, ...] = (DistributionOutput("output", dirs, s.probs),)
         if s.lstm_influence is not None:

@@ -27,7 +27,7 @@ import hashlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from planner.decoding import DecodeConfig
+from planner.decoding import DEFAULT_TRAIL, DecodeConfig, TrailConfig
 from planner.mapbased import MapPlanConfig
 from planner.policies import GoalConfig, ObstacleConfig
 from planner.raymemory import DEFAULT_MEMORY, RayMemoryConfig
@@ -48,7 +48,7 @@ from sim.loop import EpisodeConfig
 from sim.sensing.rays import SensorConfig
 from sim.vehicles import VEHICLE_CONFIGS, PointMassConfig, QuadrotorConfig
 
-PLANNER_SECTIONS = ("obstacle", "goal", "rmp", "decode", "map_plan", "memory")
+PLANNER_SECTIONS = ("obstacle", "goal", "rmp", "decode", "map_plan", "memory", "trail")
 
 
 @dataclass(frozen=True)
@@ -75,6 +75,7 @@ class PlannerConfig:
     decode: DecodeConfig | None = None
     map_plan: MapPlanConfig | None = None
     memory: RayMemoryConfig | None = later(None, neutral=DEFAULT_MEMORY)  # learned planners' input
+    trail: TrailConfig | None = later(None, neutral=DEFAULT_TRAIL)  # mode selection's breadcrumbs
 
     def sections(self) -> dict:
         """The factory keyword arguments this config sets (its non-None sections)."""

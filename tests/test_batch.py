@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from planner.decoding import DEFAULT_TRAIL
 from planner.networks import DirectionStep, LearnedDirection
 from planner.npnet import decode_topk_one
 from planner.policies import (
@@ -139,12 +140,12 @@ class Float64Direction(LearnedDirection):
     """The network in float64 at batch 1, decoded as ``planner.npnet`` decodes: the per-episode
     reference of the batch's float64 forward."""
 
-    def __init__(self, model64, decode):
-        super().__init__(model64, decode, engine="torch")
+    def __init__(self, model64, decode, trail=DEFAULT_TRAIL):
+        super().__init__(model64, decode, engine="torch", trail=trail)
         self.dirs = self.model.directions.numpy().astype(np.float32).astype(np.float64)
 
     @torch.inference_mode()
-    def step(self, rays_m, rel_goal_m) -> DirectionStep:
+    def step(self, rays_m, rel_goal_m, position_m=None) -> DirectionStep:
         if self._state is None and self.model.cfg.recurrent:
             self._state = tuple(torch.zeros(1, 1, self.model.cfg.lstm_hidden, dtype=torch.float64)
                                 for _ in range(2))
@@ -153,10 +154,10 @@ class Float64Direction(LearnedDirection):
         self._state = out.state
         direction, probs = decode_topk_one(out.logits[0].numpy(), self.dirs, self.top_k)
         infl = None if out.lstm_influence is None else float(out.lstm_influence[0])
-        return self._by_mode(DirectionStep(direction, probs, infl))
+        return self._by_mode(DirectionStep(direction, probs, infl), position_m)
 
 
-@pytest.mark.parametrize("name, steps", [("ffn", "80"), ("rnn_modes", "50")])
+@pytest.mark.parametrize("name, steps", [("ffn", "80"), ("rnn_modes", "50"), ("ffn_trail", "60")])
 def test_float64_network_batch_reproduces_the_loop(episodes, name, steps):
     """One torch forward of the batch (LSTM state and mode choice per episode) in float64 against the
     float64 batch-1 forward, episode by episode."""
@@ -165,7 +166,8 @@ def test_float64_network_batch_reproduces_the_loop(episodes, name, steps):
     model64 = copy.deepcopy(proto.direction_source.model).double()
 
     def planner():
-        return RmpPlanner(name, Float64Direction(model64, proto.direction_source.decode_cfg),
+        src = proto.direction_source
+        return RmpPlanner(name, Float64Direction(model64, src.decode_cfg, src.trail_cfg),
                           proto.obstacle_cfg, proto.goal_cfg, proto.rmp_cfg)
 
     loop = _loop(cfg, episodes, planner)

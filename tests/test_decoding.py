@@ -258,3 +258,57 @@ def test_modes_planners_fly_the_shipped_weights_under_their_own_name(shipped_ffn
     assert planner_label("ffn", "int8", MODES_DECODE) == "ffn_int8_modes"
     tuned = make_planner("ffn_modes", decode=DecodeConfig(mode="modes", switch_margin=2.0))
     assert tuned.name == "ffn_modes" and tuned.direction_source.decode_cfg.switch_margin == 2.0
+
+
+# ------------------------------------------------------------------ the breadcrumb trail (*_trail)
+def test_trail_score_counts_crumbs_at_each_modes_probe_point():
+    from planner.decoding import TrailConfig, trail_score
+    trail = TrailConfig(weight=2.0, probe_m=1.5, radius_m=1.0)
+    dirs = np.array([[1.0, 0, 0], [-1.0, 0, 0]])
+    mass = np.array([0.7, 0.3])
+    # crumbs at x = 1.2, 1.8, 2.4 (within 1 m of the +x probe at 1.5: three) and x = -3 (none)
+    crumbs = np.array([[1.2, 0, 0], [1.8, 0, 0], [2.4, 0, 0], [-3.0, 0, 0]])
+    score = trail_score(dirs, mass, crumbs, np.zeros(3), trail)
+    np.testing.assert_allclose(score, [0.7 / (1 + 2 * 3), 0.3])
+    assert np.array_equal(trail_score(dirs, mass, crumbs[:0].reshape(0, 3), np.zeros(3), trail), mass)
+
+
+def test_trail_turns_mode_selection_away_from_explored_space():
+    """Two modes, +x heavier (2:1). Plain mode selection follows +x; after the vehicle has flown
+    x = 4 .. 0 (crumbs every 0.5 m), +x points into explored space (5 crumbs near its probe: score
+    0.67 / 11 against 0.33, past the switch margin of 3) and the trail picks -x."""
+    from planner.decoding import TrailConfig
+    dirs, logits = two_opposite_modes()
+    p = np.exp(logits.astype(np.float64))
+    p[3:6] *= 0.5                                           # -x: half the mass of +x
+    probs = p / p.sum()
+    cfg = DecodeConfig(mode="modes", top_k=6)
+    plain = ModeDecoder(cfg, dirs)
+    trail = ModeDecoder(cfg, dirs, TrailConfig(weight=2.0))
+    with pytest.raises(ValueError, match="position"):
+        trail.decode(probs)
+    for x in np.arange(4.0, -0.01, -0.25):                  # fly in from +x towards the origin
+        a, b = plain.decode(probs, np.array([x, 0, 0])), trail.decode(probs, np.array([x, 0, 0]))
+    assert a.direction[0] > 0.9 and b.direction[0] < -0.9
+    trail.reset()                                           # a new episode forgets the crumbs
+    assert trail.decode(probs, np.zeros(3)).direction[0] > 0.9
+
+
+def test_trail_config_checks_and_planner_identity():
+    from planner.decoding import DEFAULT_TRAIL, TRAIL, TrailConfig
+    from planner.registry import make_planner
+    from sim.config import resolve_config
+    for bad in ({"weight": -1.0}, {"spacing_m": 0.0}, {"radius_m": float("nan")}):
+        with pytest.raises(ValueError, match="TrailConfig"):
+            TrailConfig(**bad)
+    p = make_planner("ffn_trail")
+    assert p.name == "ffn_trail" and p.direction_source.trail_cfg == TRAIL
+    assert make_planner("ffn_modes").direction_source.trail_cfg == DEFAULT_TRAIL
+    with pytest.raises(ValueError, match="mode selection|modes"):
+        LearnedDirection(p.direction_source.model, DEFAULT_DECODE, trail=TRAIL)
+
+    def ident(name, sets=()):
+        return resolve_config([("planner.name", name), *sets]).identity()["planner"]
+    assert "trail" not in ident("ffn_modes")            # no trail: the recorded hashes stand
+    assert ident("ffn_trail")["trail"]["weight"] == TRAIL.weight
+    assert ident("ffn_trail", [("planner.trail.weight", "3")])["trail"]["weight"] == 3.0

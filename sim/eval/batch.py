@@ -184,7 +184,7 @@ class NetworkDirections:
         self.state = tuple(torch.zeros(1, lanes, hid, dtype=dtype, device=device) for _ in range(2)) \
             if self.model.cfg.recurrent else None
         self.modes = None if source.decode_cfg.mode == "topk" else \
-            [ModeDecoder(source.decode_cfg, self.dirs) for _ in range(lanes)]
+            [ModeDecoder(source.decode_cfg, self.dirs, source.trail_cfg) for _ in range(lanes)]
 
     @torch.inference_mode()
     def logits(self, lanes, rel_goal_m: np.ndarray, dist: np.ndarray):
@@ -206,7 +206,7 @@ class NetworkDirections:
         for j, lane in enumerate(lanes):
             y[j], probs = decode_topk_one(logits[j], self.dirs, self.k)
             if self.modes is not None:
-                choice = self.modes[lane].decode(probs)
+                choice = self.modes[lane].decode(probs, pos[j])
                 y[j], count[j], switch[j] = choice.direction, choice.n_modes, choice.switched
         if self.modes is not None:
             series |= {"mode_count": count, "mode_switch": switch}
