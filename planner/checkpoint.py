@@ -6,13 +6,18 @@ A checkpoint is a ``torch.save`` dict of plain types and tensors only, so it loa
 - ``format``: ``FORMAT``; ``network_config``: ``NetworkConfig.to_dict()``; ``n_directions``: n;
 - ``state_dict``: the model weights, including the ``directions`` (n, 3) buffer;
 - anything the trainer adds (``train_config``, ``dataset_config``, ``dataset_hash``,
-  ``git_revision``, ``epoch``, ``optimizer_state``, ``metrics_history``, ...), kept as is.
+  ``git_revision``, ``epoch``, ``optimizer_state``, ``metrics_history``, ...), kept as is;
+- optionally ``base_weights`` (a file name beside this one) and ``base_sha256`` (the first 12 hex
+  digits of its SHA-256): the ``state_dict`` then holds only the tensors that differ from that
+  checkpoint's, e.g. the LSTM of an RNN whose every other weight is its frozen FFN
+  (``training.ship --base``). Loading takes the base's tensors and lays these over them.
 
 Every failure to read one raises ``CheckpointError`` with a single line naming the file.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import zipfile
 from pathlib import Path
@@ -68,6 +73,28 @@ def read_checkpoint(path: str | os.PathLike, map_location: str | torch.device = 
     return blob
 
 
+def file_id(path: str | os.PathLike) -> str:
+    """First 12 hex digits of a file's SHA-256."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:12]
+
+
+def full_state_dict(path: Path, blob: dict) -> dict:
+    """``blob``'s state_dict, laid over its base checkpoint's (``base_weights``) where it names one."""
+    sd = blob["state_dict"]
+    if "base_weights" not in blob or not isinstance(sd, dict):
+        return sd
+    base = path.parent / str(blob["base_weights"])
+    if not base.is_file():
+        raise CheckpointError(f"{path}: its base weights {base} are missing")
+    if file_id(base) != blob.get("base_sha256"):
+        raise CheckpointError(f"{path}: its base weights {base} have changed (SHA-256 "
+                              f"{file_id(base)}, expected {blob.get('base_sha256')})")
+    base_blob = read_checkpoint(base)
+    if "base_weights" in base_blob:
+        raise CheckpointError(f"{path}: its base {base} has a base of its own (one level only)")
+    return {**base_blob["state_dict"], **sd}
+
+
 def _config_of(path: Path, blob: dict, expect_arch: str | tuple[str, ...] | None) -> NetworkConfig:
     try:
         cfg = NetworkConfig.from_dict(dict(blob["network_config"]))
@@ -91,7 +118,7 @@ def load_model(path: str | os.PathLike, expect_arch: str | tuple[str, ...] | Non
     path = Path(path)
     blob = read_checkpoint(path, map_location)
     cfg = _config_of(path, blob, expect_arch)
-    sd = blob["state_dict"]
+    sd = full_state_dict(path, blob)
     if not isinstance(sd, dict) or "directions" not in sd:
         raise CheckpointError(f"{path}: state_dict lacks the 'directions' buffer")
     model = HaltonDirectionNet(cfg, torch.zeros(cfg.n_rays, 3))

@@ -12,14 +12,13 @@ folder, and ``make_planner(name, checkpoint=PATH)`` loads any checkpoint of the 
 from __future__ import annotations
 
 import functools
-import hashlib
 import os
 from pathlib import Path
 
 import torch
 from threadpoolctl import threadpool_limits
 
-from planner.checkpoint import load_model
+from planner.checkpoint import file_id, load_model
 from planner.decoding import DEFAULT_DECODE, DEFAULT_TRAIL, MODES_DECODE, TRAIL, DecodeConfig, TrailConfig
 from planner.networks import ARCHS, LearnedDirection
 from planner.policies import DEFAULT_GOAL, DEFAULT_OBSTACLE, GoalConfig, ObstacleConfig
@@ -49,7 +48,7 @@ def weights_id(name: str) -> str:
 
 @functools.lru_cache(maxsize=16)
 def _sha256_prefix(path: str, size: int, mtime_ns: int) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:12]
+    return file_id(path)
 
 
 def limit_threads(n: int) -> None:

@@ -23,10 +23,10 @@ then ``--set dotted.key=value`` (``sim.configtree``).
 from __future__ import annotations
 
 import argparse
-import hashlib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from planner.checkpoint import file_id
 from planner.decoding import DEFAULT_TRAIL, DecodeConfig, TrailConfig
 from planner.mapbased import MapPlanConfig
 from planner.policies import GoalConfig, ObstacleConfig
@@ -118,11 +118,6 @@ class RunConfig:
         return identity_dict(self)
 
 
-def file_sha256(path: str) -> str:
-    """First 12 hex digits of a file's SHA-256 (the weights id, as ``planner.learned.weights_id``)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:12]
-
-
 def _resolve_planner(p: PlannerConfig) -> PlannerConfig:
     name = best_available_planner() if p.name == "auto" else p.name
     defaults = planner_parameters(name)  # raises UnknownPlannerError for an unknown name
@@ -130,7 +125,7 @@ def _resolve_planner(p: PlannerConfig) -> PlannerConfig:
         raise ConfigError(f"planner {name!r} loads no weights; --weights applies to the learned planners")
     if p.weights and not Path(p.weights).is_file():
         raise ConfigError(f"weights file {p.weights} not found")
-    sha = file_sha256(p.weights) if p.weights else planner_identity(name)
+    sha = file_id(p.weights) if p.weights else planner_identity(name)
     sections = {k: getattr(p, k) if getattr(p, k) is not None else defaults.get(k)
                 for k in PLANNER_SECTIONS}
     if extra := [k for k, v in sections.items() if v is not None and k not in defaults]:

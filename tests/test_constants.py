@@ -35,7 +35,7 @@ def test_the_scene_steps_at_the_physics_timestep():
     assert load_scene("sphere_box:5:0").model.opt.timestep == pytest.approx(C.PHYSICS_DT_S)
 
 
-@pytest.mark.parametrize("name", ["ffn", "sffn", "rnn", "ffn_ft", "ffn_ftc", "ffn_mix"])
+@pytest.mark.parametrize("name", ["ffn", "sffn", "rnn", "ffn_ft", "ffn_ftc", "ffn_mix", "rnn_mix"])
 def test_shipped_networks_were_trained_with_the_sensor_they_fly_with(name):
     path = weights_path(name)
     if not path.is_file():

@@ -196,6 +196,34 @@ def test_checkpoint_shape_mismatch(tmp_path):
         load_model(tmp_path / "type.pt")
 
 
+def test_rnn_ships_as_its_lstm_over_its_frozen_ffn(tmp_path):
+    """``training.ship --base``: the shipped file holds only the LSTM; loading lays it over the FFN
+    and gives the trained RNN tensor for tensor; a missing or changed base is a CheckpointError."""
+    from training.dagger import rnn_from_ffn
+    from training.ship import main as ship_main
+    ffn = make("ffn", seed=1)
+    base = save_checkpoint(tmp_path / "ffn_base.pt", ffn)
+    rnn = rnn_from_ffn(ffn, out_gate_bias=-4.0)
+    with torch.no_grad():
+        rnn.lstm.weight_ih_l0.add_(0.01)                      # "trained": the LSTM differs
+    full = save_checkpoint(tmp_path / "runs" / "rnn.pt", rnn, round=2)
+    out = tmp_path / "rnn_small.pt"
+    assert ship_main([str(full), "--out", str(out), "--base", str(base)]) == 0
+    blob = torch.load(out, weights_only=True)
+    assert sorted(blob["state_dict"]) == sorted(k for k in rnn.state_dict() if k.startswith("lstm."))
+    assert blob["base_weights"] == "ffn_base.pt" and blob["round"] == 2
+    loaded, cfg = load_model(out, expect_arch="rnn")
+    assert all(torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), rnn.state_dict().values()))
+    assert out.stat().st_size < full.stat().st_size / 3
+    save_checkpoint(base, make("ffn", seed=2))                # the base changed under it
+    with pytest.raises(CheckpointError, match="have changed"):
+        load_model(out)
+    base.unlink()
+    with pytest.raises(CheckpointError, match="base weights .* are missing"):
+        load_model(out)
+    assert ship_main([str(full), "--out", str(out), "--base", str(full)]) == 2   # not beside --out
+
+
 @pytest.mark.parametrize("arch", ["ffn", "rnn"])
 def test_onnx_parity(tmp_path, arch):
     net = make(arch)

@@ -455,6 +455,7 @@ def test_decomposition_runs_serially_inside_an_evaluation_worker():
     # A scan converted on a cold cache inside sim.evaluate's (daemonic) pool may not start a pool of
     # its own ("daemonic processes are not allowed to have children"): it runs its cells serially.
     import multiprocessing as mp
+
     from scenes.decompose import DecomposeConfig, _n_workers
     assert _n_workers(DecomposeConfig(workers=4, min_parallel_chunks=1), 10) == 4
     with mp.get_context("spawn").Pool(1) as pool:

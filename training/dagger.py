@@ -39,8 +39,8 @@ from planner.networks import HaltonDirectionNet, LearnedDirection, network_confi
 from scenes.generators import PAPER_KINDS
 from training.dataset import DatasetConfig
 from training.labels import bce_loss, label_indices
-from training.worlds import ALL_KINDS, WorldJob, world_seed
 from training.rollouts import RolloutConfig, chunk_rollouts, rollout_world
+from training.worlds import ALL_KINDS, WorldJob, world_seed
 
 
 @dataclass(frozen=True)

@@ -16,4 +16,4 @@ timeout --signal=INT "${DAGGER_S:-3900}" python -m training.dagger --init planne
   --jobs 2 --lr 1e-4 --device cpu --kinds sphere_box planes rooms corridors traps \
   > "$run/dagger.log" 2>&1 || true
 grep '^{' "$run/dagger.log" > results/transfer/train/rnn_mix_dagger.jsonl
-python -m training.ship "$run/rnn_mix.best.pt" --out planner/weights/rnn_mix.pt
+python -m training.ship "$run/rnn_mix.best.pt" --out planner/weights/rnn_mix.pt --base planner/weights/ffn_mix.pt
