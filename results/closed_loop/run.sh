@@ -14,7 +14,7 @@ cd "$(dirname "$0")/../.."
 for w in ${WORLDS:-sphere_box:120 planes:50}; do
   tag="${w/sphere_box:/sb}"; tag="${tag/planes:/planes}"
   for p in ${PLANNERS:-baseline expert ffn sffn rnn}; do
-    wf="${p%_int8}"; wf="${wf%_modes}"  # the weights file of a planner (ffn_int8, ffn_mix_modes: ffn, ffn_mix)
+    wf="${p%_int8}"; wf="${wf%_modes}"; wf="${wf%_trail}"  # its weights file (ffn_int8, ffn_mix_modes, ffn_mix_trail: ffn, ffn_mix)
     case "$p" in baseline|expert) ;; *) [ -f "planner/weights/$wf.pt" ] || continue ;; esac
     python -m sim.evaluate --max-steps 1000 --world "$w" --planner "$p" --dynamics "${DYNAMICS:-pointmass}" --protocol random \
       --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/closed_loop/${tag}_random_${p}_${DYNAMICS:-pointmass}.csv"
