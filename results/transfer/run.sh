@@ -18,3 +18,4 @@ done
 python -m sim.report table "$out"/*.csv --out "$out/table.md"
 python -m sim.report paired "$out"/*.csv --ref baseline --out "$out/paired.md"
 python -m sim.report paired "$out"/*.csv --ref ffn --out "$out/paired_vs_ffn.md"   # new weights vs shipped
+python -m sim.report paired "$out"/*.csv --ref ffn_mix_modes --out "$out/paired_vs_modes.md"   # the trail vs its decoding without
