@@ -24,8 +24,11 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # best_available_planner ranking, from the shipped weights' paired episodes (results/closed_loop/paired.md,
 # results/scans/eval_paired.md; `sim.report paired ... --ref ffn`): on sphere_box:120 and planes:50 the
 # rnn's edge over the ffn is not significant (+4/-1, p 0.38; +5/-1, p 0.22), in sun3d it loses 21
-# episodes the ffn solves (p < 1e-6), so the ffn leads; sffn trails the ffn on both generated worlds
-BEST_ORDER = ("ffn", "rnn", "sffn", "baseline")
+# episodes the ffn solves (p < 1e-6), so the ffn leads; sffn trails the ffn on both generated worlds.
+# ffn_mix_trail (ninth session; results/transfer/README.md) leads them all: structured test split
+# 0.80 / 0.71 / 0.85 against the ffn's 0.42 / 0.40 / 0.58, sphere_box:120 0.93 (ffn 0.89), planes:50
+# 0.88 (0.79, p 0.035), sun3d 1.00 (1.00), bundlefusion_apt0 0.60 (0.61: +0/-1 against the ffn)
+BEST_ORDER = ("ffn_mix_trail", "ffn", "rnn", "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 
 
