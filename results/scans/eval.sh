@@ -4,14 +4,19 @@
 # Every planner, point mass, random protocol (episode i = seed i), RUNS episodes per world and
 # planner (issue #4 asks for 100; resumable, so a larger RUNS extends the same files). Needs
 # SCAN_DATA_DIR for the first (converting) load of each scan. PLANNERS, WORLDS, JOBS override.
+# STEPS (default 1000, the committed eval_* figures) sets the episode length; any other value writes
+# its own files, eval<STEPS>_*: STEPS=2000 (rmp_dl's evaluation length) ran with
+# WORLDS=bundlefusion_apt0 PLANNERS="ffn_mix_trail baseline ffn", whether the learned planners'
+# wandering timeouts (median path 13-18 m in 40 s) turn into successes given the paper's 80 s.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+steps="${STEPS:-1000}"; tag=$([ "$steps" = 1000 ] && echo eval || echo "eval$steps")
 for w in ${WORLDS:-sun3d bundlefusion_apt0}; do
   for p in ${PLANNERS:-baseline ffn rnn sffn}; do
-    python -m sim.evaluate --max-steps 1000 --world "$w" --planner "$p" --dynamics pointmass --protocol random \
-      --runs "${RUNS:-100}" --seed 0 --jobs "${JOBS:-2}" --out "results/scans/eval_${w}_${p}_pointmass.csv"
+    python -m sim.evaluate --max-steps "$steps" --world "$w" --planner "$p" --dynamics pointmass --protocol random \
+      --runs "${RUNS:-100}" --seed 0 --jobs "${JOBS:-2}" --out "results/scans/${tag}_${w}_${p}_pointmass.csv"
   done
 done
-python -m sim.report table results/scans/eval_*_pointmass.csv --out results/scans/eval_table.md
-python -m sim.report paired results/scans/eval_*_pointmass.csv --ref baseline --out results/scans/eval_paired.md
-python -m sim.report direction results/scans/eval_*_pointmass.csv --axis y --out results/scans/eval_direction.md
+python -m sim.report table results/scans/${tag}_*_pointmass.csv --out "results/scans/${tag}_table.md"
+python -m sim.report paired results/scans/${tag}_*_pointmass.csv --ref baseline --out "results/scans/${tag}_paired.md"
+python -m sim.report direction results/scans/${tag}_*_pointmass.csv --axis y --out "results/scans/${tag}_direction.md"
