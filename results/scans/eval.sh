@@ -6,7 +6,7 @@
 # SCAN_DATA_DIR for the first (converting) load of each scan. PLANNERS, WORLDS, JOBS override.
 # STEPS (default 1000, the committed eval_* figures) sets the episode length; any other value writes
 # its own files, eval<STEPS>_*: STEPS=2000 (rmp_dl's evaluation length) ran with
-# WORLDS=bundlefusion_apt0 PLANNERS="ffn_mix_trail baseline", whether the learned planners'
+# WORLDS=bundlefusion_apt0 PLANNERS="ffn_mix_trail baseline ffn", whether the learned planners'
 # wandering timeouts (median path 13-18 m in 40 s) turn into successes given the paper's 80 s.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
