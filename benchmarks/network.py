@@ -18,9 +18,9 @@ import time
 import torch
 
 from planner.checkpoint import load_model
+from planner.learned import weights_path
 
-WEIGHTS = {"ffn": "planner/weights/ffn.pt", "ffn_mix": "planner/weights/ffn_mix.pt",
-           "sffn": "planner/weights/sffn.pt", "rnn": "planner/weights/rnn.pt"}
+NETS = ("ffn", "ffn_mix", "sffn", "rnn")   # shipped weights (planner/weights/<name>.pt)
 
 
 def _sync(device: torch.device) -> None:
@@ -49,7 +49,7 @@ def queries_per_s(model, batch: int, dtype: torch.dtype, device: torch.device, r
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.network", description=__doc__.splitlines()[0])
-    ap.add_argument("--nets", nargs="+", default=["ffn", "sffn", "rnn"], choices=sorted(WEIGHTS))
+    ap.add_argument("--nets", nargs="+", default=["ffn", "sffn", "rnn"], choices=NETS)
     ap.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:1 ...")
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096])
     ap.add_argument("--dtypes", nargs="+", default=["float32"], choices=["float32", "float16", "bfloat16"])
@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         f"cpu, {torch.get_num_threads()} threads"
     print(f"# python -m benchmarks.network  device: {name}  torch {torch.__version__}")
     for net in a.nets:
-        model, _ = load_model(WEIGHTS[net])
+        model, _ = load_model(weights_path(net))
         model = model.to(device).eval()
         for dt in a.dtypes:
             for b in a.sizes:

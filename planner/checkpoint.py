@@ -34,13 +34,16 @@ class CheckpointError(RuntimeError):
     """A checkpoint that cannot be used: unreadable, incomplete, mismatched or of the wrong model."""
 
 
-def save_checkpoint(path: str | os.PathLike, model: HaltonDirectionNet, **extra) -> Path:
-    """Write ``model`` (+ ``extra`` plain-typed entries) to ``path`` via tmp -> rename."""
+def save_checkpoint(path: str | os.PathLike, model: HaltonDirectionNet, omit: frozenset[str] = frozenset(),
+                    **extra) -> Path:
+    """Write ``model`` (+ ``extra`` plain-typed entries) to ``path`` via tmp -> rename; the tensors
+    named in ``omit`` are left out (a checkpoint over a base, module doc)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     blob = {"format": FORMAT, "network_config": model.cfg.to_dict(),
             "n_directions": int(model.directions.shape[0]),
-            "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()}, **extra}
+            "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items() if k not in omit},
+            **extra}
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     torch.save(blob, tmp)
     os.replace(tmp, path)

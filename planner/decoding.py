@@ -206,13 +206,13 @@ class ModeDecoder:
         self.directions = np.ascontiguousarray(directions, np.float64)
         self._cluster_cos, self._keep_cos = cfg.cluster_cos, cfg.keep_cos
         self._prev = np.zeros(3)
-        self._crumbs: list[np.ndarray] = []
+        self._crumbs = np.zeros((0, 3))
         self.decode(np.full(len(self.directions), 1.0 / len(self.directions), np.float32), np.zeros(3))
         self.reset()
 
     def reset(self) -> None:
         self._prev = np.zeros(3)
-        self._crumbs = []
+        self._crumbs = np.zeros((0, 3))   # (c, 3), grown only when a crumb is dropped
 
     def decode(self, probs: np.ndarray, position_m: np.ndarray | None = None) -> ModeChoice:
         """The chosen mode of ``probs`` (n,) (float32 or float64) given the previous choice; with a
@@ -223,9 +223,9 @@ class ModeDecoder:
             if position_m is None:
                 raise ValueError("ModeDecoder: a trail needs the vehicle's position")
             p = np.asarray(position_m, np.float64)
-            if not self._crumbs or np.linalg.norm(p - self._crumbs[-1]) >= self.trail.spacing_m:
-                self._crumbs.append(p.copy())
-            score = trail_score(dirs, mass, np.asarray(self._crumbs), p, self.trail)
+            if not len(self._crumbs) or np.linalg.norm(p - self._crumbs[-1]) >= self.trail.spacing_m:
+                self._crumbs = np.vstack([self._crumbs, p])
+            score = trail_score(dirs, mass, self._crumbs, p, self.trail)
         i, switched, n = select_mode(dirs, score, self._prev, self._keep_cos, self.cfg.switch_margin,
                                      self.cfg.min_mode_mass)
         self._prev = dirs[i]

@@ -291,7 +291,7 @@ class LearnedDirection:
     def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray,
              position_m: np.ndarray | None = None) -> DirectionStep:
         """``rays_m`` (n,) metres along the Halton directions (inf = no hit); ``rel_goal_m`` (3,);
-        ``position_m`` (3,) world frame, needed by the trail of ``DecodeConfig(mode="trail")``."""
+        ``position_m`` (3,) world frame, needed by a ``TrailConfig`` with ``weight > 0``."""
         if self._np is not None:
             out = self._np.step(rays_m, rel_goal_m, self._state)
             self._state = out.state

@@ -213,7 +213,8 @@ def test_rnn_ships_as_its_lstm_over_its_frozen_ffn(tmp_path):
     assert sorted(blob["state_dict"]) == sorted(k for k in rnn.state_dict() if k.startswith("lstm."))
     assert blob["base_weights"] == "ffn_base.pt" and blob["round"] == 2
     loaded, cfg = load_model(out, expect_arch="rnn")
-    assert all(torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), rnn.state_dict().values()))
+    pairs = zip(loaded.state_dict().values(), rnn.state_dict().values(), strict=True)
+    assert all(torch.equal(a, b) for a, b in pairs)
     assert out.stat().st_size < full.stat().st_size / 3
     save_checkpoint(base, make("ffn", seed=2))                # the base changed under it
     with pytest.raises(CheckpointError, match="have changed"):

@@ -27,16 +27,15 @@ def ship(src: Path, dst: Path, base: Path | None = None) -> dict:
     extra = {k: v for k, v in blob.items()
              if k not in DROP + ("format", "network_config", "n_directions", "state_dict",
                                  "base_weights", "base_sha256")}
-    if base is not None:
+    omit = frozenset()
+    if base is not None:  # keep only the tensors that differ from the base's
         if base.resolve().parent != dst.resolve().parent:
             raise CheckpointError(f"{base}: the base must sit in the folder of {dst}")
         extra |= {"base_weights": base.name, "base_sha256": file_id(base)}
-    save_checkpoint(dst, model, **extra)
-    if base is not None:  # keep only the tensors that differ from the base's
-        shipped, base_sd = read_checkpoint(dst), read_checkpoint(base)["state_dict"]
-        shipped["state_dict"] = {k: v for k, v in shipped["state_dict"].items()
-                                 if k not in base_sd or not torch.equal(v, base_sd[k])}
-        torch.save(shipped, dst)
+        base_sd = read_checkpoint(base)["state_dict"]
+        omit = frozenset(k for k, v in model.state_dict().items()
+                         if k in base_sd and torch.equal(v, base_sd[k]))
+    save_checkpoint(dst, model, omit=omit, **extra)
     reloaded, _ = load_model(dst, expect_arch=cfg.arch)
     if any(not torch.equal(a, b) for a, b in zip(model.state_dict().values(),
                                                  reloaded.state_dict().values(), strict=True)):
