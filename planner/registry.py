@@ -27,7 +27,8 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # episodes the ffn solves (p < 1e-6), so the ffn leads; sffn trails the ffn on both generated worlds.
 # ffn_mix_trail (ninth session; results/transfer/README.md) leads them all: structured test split
 # 0.80 / 0.71 / 0.85 against the ffn's 0.42 / 0.40 / 0.58, sphere_box:120 0.93 (ffn 0.89), planes:50
-# 0.88 (0.79, p 0.035), sun3d 1.00 (1.00), bundlefusion_apt0 0.60 (0.61: +0/-1 against the ffn)
+# 0.88 (0.79, p 0.035), sun3d 1.00 (1.00), bundlefusion_apt0 0.60 (0.61: +0/-1 against the ffn,
+# results/scans/eval_paired_vs_ffn.md)
 BEST_ORDER = ("ffn_mix_trail", "ffn", "rnn", "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 

@@ -3,7 +3,10 @@
 # transfer to the scanned worlds.
 # Every planner, point mass, random protocol (episode i = seed i), RUNS episodes per world and
 # planner (issue #4 asks for 100; resumable, so a larger RUNS extends the same files). Needs
-# SCAN_DATA_DIR for the first (converting) load of each scan. PLANNERS, WORLDS, JOBS override.
+# SCAN_DATA_DIR for the first (converting) load of each scan. PLANNERS, WORLDS, JOBS override: the
+# transfer planners' rows ran with WORLDS=bundlefusion_apt0 PLANNERS=ffn_mix_modes JOBS=1 (eighth
+# session's weights, ninth session), then PLANNERS=ffn_mix_trail JOBS=2 with WORLDS=bundlefusion_apt0
+# and WORLDS=sun3d.
 # STEPS (default 1000, the committed eval_* figures) sets the episode length; any other value writes
 # its own files, eval<STEPS>_*: STEPS=2000 (rmp_dl's evaluation length) ran with
 # WORLDS=bundlefusion_apt0 PLANNERS="ffn_mix_trail baseline ffn", whether the learned planners'
@@ -19,4 +22,5 @@ for w in ${WORLDS:-sun3d bundlefusion_apt0}; do
 done
 python -m sim.report table results/scans/${tag}_*_pointmass.csv --out "results/scans/${tag}_table.md"
 python -m sim.report paired results/scans/${tag}_*_pointmass.csv --ref baseline --out "results/scans/${tag}_paired.md"
+python -m sim.report paired results/scans/${tag}_*_pointmass.csv --ref ffn --out "results/scans/${tag}_paired_vs_ffn.md"
 python -m sim.report direction results/scans/${tag}_*_pointmass.csv --axis y --out "results/scans/${tag}_direction.md"
