@@ -163,3 +163,32 @@ def test_dataset_tool_is_deterministic_and_resumable(tmp_path, capsys):
     assert [k for k in before if not np.array_equal(before[k], after[k])] == []
     assert second.stat().st_mtime_ns == mtime
     assert json.loads((out / ds.MANIFEST).read_text())["dataset_hash"] == man["dataset_hash"]
+
+
+def test_sets_read_together_concatenate_and_must_share_rays(tmp_path):
+    from training.train import tensor_split
+
+    a = synthetic_dataset(tmp_path / "a", worlds=2, per_world=64)
+    b = synthetic_dataset(tmp_path / "b", worlds=3, per_world=32)
+    one, two = ds.load_split(tmp_path / "a", "train"), ds.load_split(tmp_path / "b", "train", False)
+    both = ds.load_splits([tmp_path / "a", tmp_path / "b"], "train", False)
+    assert len(both.rays) == len(one.rays) + len(two.rays) == 64 + 2 * 32
+    assert np.array_equal(both.label_dir, np.concatenate([one.label_dir, two.label_dir]))
+    man = ds.combined_manifest([tmp_path / "a", tmp_path / "b"])
+    assert man["dataset_hash"] not in (a["dataset_hash"], b["dataset_hash"])
+    assert [p["dataset_hash"] for p in man["parts"]] == [a["dataset_hash"], b["dataset_hash"]]
+    assert ds.combined_manifest(tmp_path / "a")["dataset_hash"] == a["dataset_hash"]   # one set: its own
+    val = tensor_split([str(tmp_path / "a"), str(tmp_path / "b")], "val", HALTON, 10.0, False)
+    assert len(val) == 64 + 32
+    fit(_cfg(tmp_path, data=str(tmp_path / "a"), extra_data=(str(tmp_path / "b"),), epochs=1,
+             samples_per_epoch=128), progress=False)
+    ck = read_checkpoint(tmp_path / "m.pt")
+    assert ck["dataset_hash"] == man["dataset_hash"]
+    assert list(ck["train_config"]["extra_data"]) == [str(tmp_path / "b")]
+    m = json.loads((tmp_path / "b" / ds.MANIFEST).read_text())
+    m["config"]["ray_dtype"] = "uint8"
+    (tmp_path / "b" / ds.MANIFEST).write_text(json.dumps(m))
+    with pytest.raises(ds.DatasetError, match="ray_dtype differ"):
+        ds.combined_manifest([tmp_path / "a", tmp_path / "b"])
+    with pytest.raises(SystemExit, match="ray_dtype differ"):
+        fit(_cfg(tmp_path, data=str(tmp_path / "a"), extra_data=(str(tmp_path / "b"),)), progress=False)

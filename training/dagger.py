@@ -37,10 +37,9 @@ from planner.checkpoint import CheckpointError, load_model, save_checkpoint
 from planner.learned import limit_threads
 from planner.networks import HaltonDirectionNet, LearnedDirection, network_config
 from scenes.generators import PAPER_KINDS
-from training.dataset import DatasetConfig
 from training.labels import bce_loss, label_indices
 from training.rollouts import RolloutConfig, chunk_rollouts, rollout_world
-from training.worlds import ALL_KINDS, WorldJob, world_seed
+from training.worlds import ALL_KINDS, rollout_worlds
 
 
 @dataclass(frozen=True)
@@ -156,22 +155,8 @@ def train_round(model, opt, ch: Chunks, cfg: DaggerConfig, gen: torch.Generator,
 
 
 def world_list(cfg: DaggerConfig, count: int, offset: int) -> list[tuple[str, int]]:
-    """Deterministic (world spec, rollout seed) pairs, taking ``cfg.kinds`` in turn.
-
-    Obstacle counts are drawn from the dense dataset's ranges (``DatasetConfig.<kind>_counts``).
-    The paper kinds keep their seeds ``100_000 + offset + i``; a structured kind's generator seed is
-    hashed (``training.worlds.world_seed``, >= ``EVAL_SEED_LIMIT``), so no rollout world is a
-    development or test world of the transfer study.
-    """
-    rng, counts = np.random.default_rng([cfg.seed, offset]), DatasetConfig()
-    out = []
-    for i in range(count):
-        kind = cfg.kinds[i % len(cfg.kinds)]
-        n = int(rng.choice(np.asarray(counts.counts(kind))))
-        seed = (100_000 + offset + i if kind in PAPER_KINDS
-                else world_seed(WorldJob(kind, n, 1_000_000 + offset + i)))
-        out.append((f"{kind}:{n}:{seed}", cfg.seed * 1_000_003 + offset + i))
-    return out
+    """DAgger's rollout worlds: ``training.worlds.rollout_worlds`` over ``cfg.kinds``."""
+    return rollout_worlds(cfg.kinds, cfg.seed, count, offset)
 
 
 def run_dagger(cfg: DaggerConfig) -> list[dict]:

@@ -372,6 +372,43 @@ def load_split(data_dir: str | os.PathLike, split: str, progress: bool = True,
     return SplitArrays(rays, goal, lab)
 
 
+RAY_KEYS = ("n_rays", "max_range_m", "ray_dtype")   # what sets read together must agree on
+
+
+def _dir_list(data_dirs) -> list:
+    """One directory or several, as a list."""
+    return [data_dirs] if isinstance(data_dirs, (str, os.PathLike)) else list(data_dirs)
+
+
+def combined_manifest(data_dirs: list[str | os.PathLike]) -> dict:
+    """The manifest of several sets read as one (``load_splits``): the first set's, with a hash
+    over every set's and each set's hash and config under ``parts``. DatasetError if the sets'
+    rays differ (``RAY_KEYS``)."""
+    data_dirs = _dir_list(data_dirs)
+    mans = [load_manifest(d) for d in data_dirs]
+    for d, m in zip(data_dirs[1:], mans[1:], strict=True):
+        diff = [k for k in RAY_KEYS if m["config"][k] != mans[0]["config"][k]]
+        if diff:
+            raise DatasetError(f"{d}: {', '.join(diff)} differ from {data_dirs[0]}'s; sets read "
+                               "together must share their rays")
+    if len(mans) == 1:
+        return mans[0]
+    joined = "+".join(m["dataset_hash"] for m in mans)
+    return mans[0] | {"dataset_hash": hashlib.sha256(joined.encode()).hexdigest()[:16],
+                      "parts": [{"dir": str(d), "dataset_hash": m["dataset_hash"], "format": m["format"],
+                                 "n_samples": m["n_samples"]} for d, m in zip(data_dirs, mans, strict=True)]}
+
+
+def load_splits(data_dirs: list[str | os.PathLike], split: str, progress: bool = True,
+                label: LabelConfig | None = None) -> SplitArrays:
+    """``load_split`` of each set, concatenated in order (e.g. the dense set and on-policy flights,
+    ``training.onpolicy``)."""
+    parts = [load_split(d, split, progress, label) for d in _dir_list(data_dirs)]
+    if len(parts) == 1:
+        return parts[0]
+    return SplitArrays(*(np.concatenate(arrays) for arrays in zip(*parts, strict=True)))
+
+
 # ---------------------------------------------------------------------------------------------
 # CLI
 # ---------------------------------------------------------------------------------------------

@@ -49,7 +49,7 @@ def rollout_world(world: str, seed: int, direction_source,
     """One labelled rollout in ``world``; None if no start/goal pair meets the protocol.
 
     Returns ``rays_m`` (T, n) float16, ``rel_goal_m`` (T, 3), ``label_dir`` (T, 3) unit,
-    ``valid`` (T,) bool (label defined), ``outcome`` and ``world``.
+    ``position_m`` (T, 3) world frame, ``valid`` (T,) bool (label defined), ``outcome`` and ``world``.
     """
     scene = load_scene(world)
     sampling = SamplingConfig(min_separation_m=cfg.min_separation_m, esdf_margin_m=cfg.esdf_margin_m,
@@ -68,6 +68,7 @@ def rollout_world(world: str, seed: int, direction_source,
     valid = np.isfinite(geo.distance(pos)) & (np.linalg.norm(label, axis=1) > 0.5)
     return {"rays_m": np.array([o.ray_distance_m for o in planner.observations], np.float16),
             "rel_goal_m": (goal - pos).astype(np.float32), "label_dir": label.astype(np.float32),
+            "position_m": pos.astype(np.float32),
             "valid": valid, "outcome": result.outcome.value, "world": world}
 
 

@@ -36,7 +36,7 @@ from planner.networks import HaltonDirectionNet, encode_goal, network_config
 from scenes.constants import TOP_K
 from scenes.halton import halton_directions
 from sim.logs.writer import git_state
-from training.dataset import DatasetError, load_manifest, load_split
+from training.dataset import DatasetError, combined_manifest, load_splits
 from training.labels import DEFAULT_LABEL, LABEL_KINDS, LabelConfig, angle_deg, bce_loss, label_indices
 
 TRAINABLE = ("ffn", "sffn")
@@ -46,6 +46,7 @@ TRAINABLE = ("ffn", "sffn")
 class TrainConfig:
     model: str = "ffn"                 # 'ffn' | 'sffn'
     data: str = ""                     # dataset directory (manifest.json + shards)
+    extra_data: tuple[str, ...] = ()   # further sets read with it (``training.dataset.load_splits``)
     label: LabelConfig = DEFAULT_LABEL  # supervising direction: geodesic (paper) or clearance
     out: str = ""                      # checkpoint path (latest)
     epochs: int = 300                  # paper: 300
@@ -82,6 +83,7 @@ class TrainConfig:
     def from_dict(d: dict) -> TrainConfig:
         names = {f.name for f in fields(TrainConfig)}
         kw = {k: v for k, v in d.items() if k in names}
+        kw["extra_data"] = tuple(kw.get("extra_data", ()))
         if isinstance(kw.get("label"), dict):  # asdict form; checkpoints before --label have none
             kw["label"] = LabelConfig(**kw["label"])
         return TrainConfig(**kw)
@@ -133,10 +135,10 @@ class TensorSplit(NamedTuple):
                 self.label_idx[idx].to(device, non_blocking=True), self.label_dir[idx].to(device))
 
 
-def tensor_split(data_dir: str, split: str, directions: torch.Tensor, max_range_m: float,
+def tensor_split(data_dirs: list[str], split: str, directions: torch.Tensor, max_range_m: float,
                  progress: bool = True, label: LabelConfig = DEFAULT_LABEL) -> TensorSplit:
     try:
-        arr = load_split(data_dir, split, progress, label)
+        arr = load_splits(data_dirs, split, progress, label)
     except DatasetError as e:
         raise SystemExit(f"training.train: {e}") from e
     label_dir = torch.from_numpy(arr.label_dir)
@@ -251,17 +253,21 @@ def fit(cfg: TrainConfig, resume: dict | None = None, progress: bool = True) -> 
         torch.set_num_threads(cfg.threads)
     if device.type == "cuda":
         torch.set_float32_matmul_precision("high")
-    man = load_manifest(cfg.data)
+    dirs_in = [cfg.data, *cfg.extra_data]
+    try:
+        man = combined_manifest(dirs_in)
+    except (DatasetError, FileNotFoundError) as e:
+        raise SystemExit(f"training.train: {e}") from e
     if resume is not None and resume["dataset_hash"] != man["dataset_hash"]:
         raise SystemExit(f"--resume: checkpoint dataset {resume['dataset_hash']} != {cfg.data} "
                          f"({man['dataset_hash']})")
     n_rays, L = man["config"]["n_rays"], man["config"]["max_range_m"]
     st = init_run(cfg, n_rays, device, resume)
     dirs = st.model.directions.cpu()
-    train = place(tensor_split(cfg.data, "train", dirs, L, progress, cfg.label), device)
-    val = place(tensor_split(cfg.data, "val", dirs, L, progress, cfg.label), device)
+    train = place(tensor_split(dirs_in, "train", dirs, L, progress, cfg.label), device)
+    val = place(tensor_split(dirs_in, "val", dirs, L, progress, cfg.label), device)
     if len(train) == 0 or len(val) == 0:
-        raise SystemExit(f"{cfg.data}: empty split (train {len(train)}, val {len(val)} samples)")
+        raise SystemExit(f"{' + '.join(dirs_in)}: empty split (train {len(train)}, val {len(val)} samples)")
     vidx = val_subset(len(val), cfg)
     print(f"train {len(train)} / val {len(val)} samples on {device}, label {cfg.label.kind} "
           f"({cfg.label.array}), lr {cfg.resolved_lr:g}, "
@@ -307,7 +313,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     d = TrainConfig()
     p = argparse.ArgumentParser(prog="python -m training.train", description=__doc__.split("\n")[0])
     p.add_argument("--model", choices=TRAINABLE, default=d.model)
-    p.add_argument("--data", help="dataset directory (from python -m training.dataset)")
+    p.add_argument("--data", nargs="+", help="dataset directory (from python -m training.dataset); "
+                   "more directories (e.g. python -m training.onpolicy flights) are read with it")
     p.add_argument("--label", choices=LABEL_KINDS, default=d.label.kind,
                    help="supervising direction: the geodesic field's (paper) or the clearance field's")
     p.add_argument("--out", required=True, help="checkpoint path (.pt)")
@@ -331,12 +338,13 @@ def config_from_args(a: argparse.Namespace) -> tuple[TrainConfig, dict | None]:
     if a.resume:
         ck = read_checkpoint(a.resume)
         cfg = TrainConfig.from_dict(ck["train_config"])
-        over = {"out": a.out, "device": a.device, "threads": a.threads} | ({"data": a.data} if a.data else {})
+        over = {"out": a.out, "device": a.device, "threads": a.threads} | (
+            {"data": a.data[0], "extra_data": tuple(a.data[1:])} if a.data else {})
         return replace(cfg, epochs=a.epochs or cfg.epochs, **over), ck
     if not a.data:
         raise SystemExit("--data is required (unless --resume)")
-    return TrainConfig(model=a.model, data=a.data, label=LabelConfig(a.label), out=a.out,
-                       epochs=a.epochs or TrainConfig.epochs,
+    return TrainConfig(model=a.model, data=a.data[0], extra_data=tuple(a.data[1:]),
+                       label=LabelConfig(a.label), out=a.out, epochs=a.epochs or TrainConfig.epochs,
                        samples_per_epoch=a.samples_per_epoch, batch=a.batch, lr=a.lr,
                        grad_clip_norm=a.grad_clip, val_samples=a.val_samples, seed=a.seed,
                        device=a.device, threads=a.threads, init=a.init), None

@@ -67,6 +67,28 @@ def is_validation(job: WorldJob, val_fraction: float) -> bool:
     return hash_int(f"split/{job.key}") / 2**64 < val_fraction
 
 
+def rollout_worlds(kinds: tuple[str, ...], seed: int, count: int, offset: int) -> list[tuple[str, int]]:
+    """Deterministic (world spec, rollout seed) pairs for closed-loop rollouts (DAgger, on-policy
+    states), taking ``kinds`` in turn (a kind listed twice comes twice as often).
+
+    Obstacle counts are drawn from the dense dataset's ranges (``DatasetConfig.<kind>_counts``).
+    The paper kinds keep their seeds ``100_000 + offset + i``; a structured kind's generator seed is
+    hashed (``world_seed``, >= ``EVAL_SEED_LIMIT``), so no rollout world is a development or test
+    world of the transfer study.
+    """
+    from training.dataset import DatasetConfig
+
+    rng, counts = np.random.default_rng([seed, offset]), DatasetConfig()
+    out = []
+    for i in range(count):
+        kind = kinds[i % len(kinds)]
+        n = int(rng.choice(np.asarray(counts.counts(kind))))
+        world = (100_000 + offset + i if kind in PAPER_KINDS
+                 else world_seed(WorldJob(kind, n, 1_000_000 + offset + i)))
+        out.append((f"{kind}:{n}:{world}", seed * 1_000_003 + offset + i))
+    return out
+
+
 def world_jobs(cfg: DatasetConfig) -> list[WorldJob]:
     return [WorldJob(k, n, s) for k in cfg.kinds for n in cfg.counts(k) for s in range(cfg.seeds_of(k))]
 

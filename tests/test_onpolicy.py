@@ -1,0 +1,65 @@
+"""training.onpolicy: a planner's own flights as dense-dataset shards (DAgger's aggregation for the FFN)."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from scenes.constants import RAY_RANGE_M
+from scenes.halton import halton_directions
+from scenes.mjcf import compile_world
+from scenes.scene import load_scene
+from training import dataset as ds
+from training.onpolicy import OnPolicyConfig, build, kept_steps, shard_name
+from training.worlds import hash_int
+
+
+def test_kept_steps_stride_over_labelled_states_and_cap_evenly():
+    valid = np.ones(20, bool)
+    valid[4] = False
+    assert kept_steps(valid, 4, 100).tolist() == [0, 8, 12, 16]          # step 4 has no label
+    assert kept_steps(np.ones(101, bool), 1, 5).tolist() == [0, 25, 50, 75, 100]
+    assert kept_steps(np.zeros(10, bool), 2, 5).tolist() == []
+
+
+def test_config_rejects_an_unknown_planner_and_empty_sizes():
+    with pytest.raises(ValueError, match="unknown planner"):
+        OnPolicyConfig(planner="no_such_planner")
+    with pytest.raises(ValueError, match=">= 1"):
+        OnPolicyConfig(stride=0)
+
+
+def mj_ray_m(model: mujoco.MjModel, origin: np.ndarray, direction: np.ndarray) -> float:
+    """MuJoCo's C ``mj_ray`` distance (m) from ``origin`` along unit ``direction``; range if none."""
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    gid = np.zeros(1, np.int32)
+    d = mujoco.mj_ray(model, data, origin, direction, None, 1, -1, gid)
+    return RAY_RANGE_M if d < 0 or d > RAY_RANGE_M else d
+
+
+def test_flights_become_shards_whose_rays_are_mj_ray_and_a_rerun_adds_nothing(tmp_path):
+    cfg = OnPolicyConfig(worlds=2, kinds=("corridors", "sphere_box"), stride=5, max_states=6, max_steps=40)
+    man = build(cfg, tmp_path, jobs=1, progress=False)
+    assert man["format"] == ds.FORMAT_V1 and len(man["worlds"]) == 2
+    for w in man["worlds"]:                                              # split by world hash
+        assert w["split"] == ("val" if hash_int(f"split/{w['key']}") / 2**64 < cfg.val_fraction else "train")
+    assert sum(man["flown"].values()) == 2
+    dirs = np.asarray(halton_directions(1024), np.float64)
+    for w in man["worlds"]:
+        with np.load(tmp_path / w["shard"]) as z:
+            rays, pos, lab = z["rays"], z["position_m"], z["label_dir"]
+            meta = json.loads(str(z["meta"]))
+        assert w["shard"] == shard_name(w["key"]) and meta["world"] == w["key"]
+        assert 1 <= len(rays) == w["n_samples"] <= 6 and rays.dtype == np.float16
+        assert np.allclose(np.linalg.norm(lab, axis=1), 1.0, atol=1e-4)
+        model = compile_world(load_scene(w["key"]).world)
+        for i in (0, 100, 517, 1023):                  # the shard's d / L against the C ray caster
+            expect = mj_ray_m(model, pos[0].astype(np.float64), dirs[i]) / RAY_RANGE_M
+            assert float(rays[0, i]) == pytest.approx(expect, abs=2e-3)
+    again = build(cfg, tmp_path, jobs=1, progress=False)                 # resumable, deterministic
+    assert again["flown"] == {} and again["dataset_hash"] == man["dataset_hash"]
+    assert len(ds.load_splits([tmp_path], "val", False).rays) == man["n_samples"]["val"]
