@@ -106,7 +106,7 @@ def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE, arc
 # Other shipped weights of the same architectures, each its own planner (and ``<name>_modes``), so
 # that old and new weights fly the same episodes and pair episode by episode: name -> architecture.
 NAMED_WEIGHTS = {"ffn_ft": "ffn", "ffn_ftc": "ffn", "ffn_mix": "ffn", "ffn_bgeo": "ffn", "ffn_bclr": "ffn",
-                 "rnn_mix": "rnn"}
+                 "ffn_op": "ffn", "rnn_mix": "rnn"}
 
 for _name in ARCHS:
     _register(_name, "numpy")

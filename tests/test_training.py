@@ -192,3 +192,18 @@ def test_sets_read_together_concatenate_and_must_share_rays(tmp_path):
         ds.combined_manifest([tmp_path / "a", tmp_path / "b"])
     with pytest.raises(SystemExit, match="ray_dtype differ"):
         fit(_cfg(tmp_path, data=str(tmp_path / "a"), extra_data=(str(tmp_path / "b"),)), progress=False)
+
+
+def test_score_reports_the_validation_metrics_training_logged(tmp_path, capsys):
+    from training.train import main
+
+    synthetic_dataset(tmp_path / "data", worlds=2, per_world=64)
+    hist = fit(_cfg(tmp_path, epochs=1, samples_per_epoch=128), progress=False)
+    capsys.readouterr()
+    assert main(["--score", str(tmp_path / "m.pt"), "--data", str(tmp_path / "data"), "--val-samples", "512",
+                 "--device", "cpu", "--no-progress"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    for key in ("val_bce", "val_top1_deg", "val_top50_deg"):
+        assert got[key] == pytest.approx(hist[-1][key], rel=1e-5), key
+    with pytest.raises(SystemExit):
+        main(["--data", str(tmp_path / "data")])           # neither --out nor --score

@@ -317,7 +317,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                    "more directories (e.g. python -m training.onpolicy flights) are read with it")
     p.add_argument("--label", choices=LABEL_KINDS, default=d.label.kind,
                    help="supervising direction: the geodesic field's (paper) or the clearance field's")
-    p.add_argument("--out", required=True, help="checkpoint path (.pt)")
+    p.add_argument("--out", default="", help="checkpoint path (.pt; required unless --score)")
     p.add_argument("--epochs", type=int, default=None, help=f"default {d.epochs}")
     p.add_argument("--samples-per-epoch", type=int, default=d.samples_per_epoch)
     p.add_argument("--batch", type=int, default=d.batch)
@@ -330,8 +330,13 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--resume", default=None, help="checkpoint to continue (its config is kept; "
                    "--epochs, --out, --data and --device may change)")
     p.add_argument("--init", default="", help="start from this checkpoint's weights (fine-tuning)")
+    p.add_argument("--score", default="", metavar="CKPT", help="print CKPT's validation metrics on "
+                   "--data's validation split (--val-samples of it) instead of training")
     p.add_argument("--no-progress", action="store_true")
-    return p.parse_args(argv)
+    a = p.parse_args(argv)
+    if not a.out and not a.score:
+        p.error("--out is required (unless --score)")
+    return a
 
 
 def config_from_args(a: argparse.Namespace) -> tuple[TrainConfig, dict | None]:
@@ -350,8 +355,27 @@ def config_from_args(a: argparse.Namespace) -> tuple[TrainConfig, dict | None]:
                        device=a.device, threads=a.threads, init=a.init), None
 
 
+def score(ckpt: str, cfg: TrainConfig, progress: bool = True) -> dict:
+    """``evaluate``'s validation metrics of checkpoint ``ckpt`` (an FFN or sFFN) on the validation
+    split of ``cfg``'s sets (``cfg.val_samples`` of them, the subset training draws)."""
+    device = resolve_device(cfg.device)
+    model, _ = load_model(ckpt, expect_arch=TRAINABLE)
+    try:
+        man = combined_manifest([cfg.data, *cfg.extra_data])
+    except (DatasetError, FileNotFoundError) as e:
+        raise SystemExit(f"training.train: {e}") from e
+    val = tensor_split([cfg.data, *cfg.extra_data], "val", model.directions.cpu(),
+                       man["config"]["max_range_m"], progress, cfg.label)
+    return {"checkpoint": ckpt, "dataset_hash": man["dataset_hash"], "val_total": len(val),
+            **evaluate(model.to(device), val, val_subset(len(val), cfg), cfg, device)}
+
+
 def main(argv=None) -> int:
     a = parse_args(argv)
+    if a.score:
+        cfg, _ = config_from_args(a)
+        print(json.dumps(score(a.score, cfg, progress=not a.no_progress)))
+        return 0
     cfg, resume = config_from_args(a)
     hist = fit(cfg, resume, progress=not a.no_progress)
     if hist:

@@ -11,13 +11,19 @@
 # its own files, eval<STEPS>_*: STEPS=2000 (rmp_dl's evaluation length) ran with
 # WORLDS=bundlefusion_apt0 PLANNERS="ffn_mix_trail baseline ffn", whether the learned planners'
 # wandering timeouts (median path 13-18 m in 40 s) turn into successes given the paper's 80 s.
+# PER_M (steps per metre of the start-goal geodesic route, loop.steps_per_geodesic_m; default 0:
+# none) scales the budget to max(STEPS, PER_M x route) and tags the files eval<STEPS>b<PER_M>_*:
+# fr079 (routes up to 40 m) ran with WORLDS=fr079 STEPS=2000 PER_M=100 (results/transfer/README.md,
+# "Episode length": 4 s per metre of route, twice what the planners need at their 0.5 m/s).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 steps="${STEPS:-1000}"; tag=$([ "$steps" = 1000 ] && echo eval || echo "eval$steps")
+per_m="${PER_M:-0}"; budget=()
+if [ "$per_m" != 0 ]; then tag="eval${steps}b${per_m}"; budget=(--set "loop.steps_per_geodesic_m=$per_m"); fi
 for w in ${WORLDS:-sun3d bundlefusion_apt0}; do
   for p in ${PLANNERS:-baseline ffn rnn sffn}; do
     python -m sim.evaluate --max-steps "$steps" --world "$w" --planner "$p" --dynamics pointmass --protocol random \
-      --runs "${RUNS:-100}" --seed 0 --jobs "${JOBS:-2}" --out "results/scans/${tag}_${w}_${p}_pointmass.csv"
+      --runs "${RUNS:-100}" --seed 0 --jobs "${JOBS:-2}" "${budget[@]}" --out "results/scans/${tag}_${w}_${p}_pointmass.csv"
   done
 done
 python -m sim.report table results/scans/${tag}_*_pointmass.csv --out "results/scans/${tag}_table.md"
