@@ -282,7 +282,7 @@ def _collect(results, stats: BuildStats, bar) -> None:
         bar.set_postfix(samples=stats.samples)
 
 
-def _shard_info(path: Path) -> tuple[int, str, dict]:
+def shard_info(path: Path) -> tuple[int, str, dict]:
     with np.load(path, allow_pickle=False) as z:
         return int(z["rays"].shape[0]), str(z["content_sha256"]), json.loads(str(z["meta"]))
 
@@ -295,13 +295,19 @@ def write_manifest(out: Path, cfg: DatasetConfig, jobs: list[WorldJob]) -> dict:
         path = out / j.shard
         if not path.is_file():
             continue
-        k, sha, meta = _shard_info(path)
+        k, sha, meta = shard_info(path)
         worlds.append({"key": j.key, "shard": j.shard, "n_samples": k, "status": meta["status"],
                        "split": "val" if j in val_jobs else "train", "sha256": sha})
         h.update(f"{j.shard}:{sha}".encode())
+    return publish_manifest(out, FORMAT, cfg.to_dict(), worlds, len(worlds) == len(jobs), h.hexdigest()[:16])
+
+
+def publish_manifest(out: Path, fmt: str, config: dict, worlds: list[dict], complete: bool,
+                     dataset_hash: str) -> dict:
+    """Write ``manifest.json`` atomically (held-out fallback applied, sample counts per split)."""
     _ensure_validation(worlds)
-    manifest = {"format": FORMAT, "config": cfg.to_dict(), "worlds": worlds,
-                "complete": len(worlds) == len(jobs), "dataset_hash": h.hexdigest()[:16],
+    manifest = {"format": fmt, "config": config, "worlds": worlds, "complete": complete,
+                "dataset_hash": dataset_hash,
                 "n_samples": {s: sum(w["n_samples"] for w in worlds if w["split"] == s)
                               for s in ("train", "val")}}
     tmp = out / (MANIFEST + ".tmp")

@@ -36,10 +36,10 @@ from planner.learned import limit_threads
 from planner.registry import available_planners, make_planner
 from training.dataset import (
     FORMAT_V1,
-    MANIFEST,
     DatasetConfig,
-    _ensure_validation,
+    publish_manifest,
     quantise_rays,
+    shard_info,
     write_shard,
 )
 from training.rollouts import RolloutConfig, rollout_world
@@ -114,21 +114,12 @@ def write_manifest(out: Path, cfg: OnPolicyConfig, worlds: list[tuple[str, int]]
     h, entries = hashlib.sha256(json.dumps(data, sort_keys=True, default=list).encode()), []
     for world, _ in worlds:
         path = out / shard_name(world)
-        with np.load(path, allow_pickle=False) as z:
-            k, sha = int(z["rays"].shape[0]), str(z["content_sha256"])
+        k, sha, _ = shard_info(path)
         split = "val" if hash_int(f"split/{world}") / 2**64 < cfg.val_fraction else "train"
         entries.append({"key": world, "shard": path.name, "n_samples": k, "split": split,
                         "sha256": sha, "status": "ok" if k else "rejected"})
         h.update(f"{path.name}:{sha}".encode())
-    _ensure_validation(entries)
-    man = {"format": FORMAT_V1, "config": data, "worlds": entries, "complete": True,
-           "dataset_hash": h.hexdigest()[:16],
-           "n_samples": {s: sum(w["n_samples"] for w in entries if w["split"] == s)
-                         for s in ("train", "val")}}
-    tmp = out / (MANIFEST + ".tmp")
-    tmp.write_text(json.dumps(man, indent=1))
-    os.replace(tmp, out / MANIFEST)
-    return man
+    return publish_manifest(out, FORMAT_V1, data, entries, True, h.hexdigest()[:16])
 
 
 def build(cfg: OnPolicyConfig, out: Path, jobs: int = 1, progress: bool = True) -> dict:
