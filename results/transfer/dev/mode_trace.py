@@ -73,13 +73,15 @@ def draw(cfg: RunConfig, episode, result, out: Path) -> None:
     fig = Figure(figsize=(10, 5))
     for i, (name, res) in enumerate(((cfg.planner.name, result), ("expert", expert))):
         ax, p = fig.add_subplot(1, 2, i + 1), res.positions_m
-        ax.add_collection(LineCollection(outline_segments(episode.scene.world, float(np.median(p[:, 2]))),
-                                         colors="k", linewidths=0.8))
+        segs = outline_segments(episode.scene.world, float(np.median(p[:, 2])))
+        ax.add_collection(LineCollection(segs, colors="k", linewidths=0.8))
+        pts = np.concatenate([segs.reshape(-1, segs.shape[-1])[:, :2], p[:, :2]]) if len(segs) else p[:, :2]
         ax.scatter(p[:, 0], p[:, 1], c=np.arange(len(p)), s=2, cmap="viridis")
         ax.plot(*episode.start_m[:2], "go")
         ax.plot(*episode.goal_m[:2], "r*", ms=12)
         ax.set(title=f"{name}: {res.outcome.value}, {res.path_length_m:.0f} m", aspect="equal",
-               xlim=(0, 10), ylim=(0, 10), xlabel="x (m)", ylabel="y (m)")
+               xlim=(pts[:, 0].min(), pts[:, 0].max()), ylim=(pts[:, 1].min(), pts[:, 1].max()),
+               xlabel="x (m)", ylabel="y (m)")
     fig.savefig(out, dpi=70)
 
 
