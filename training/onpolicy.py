@@ -43,7 +43,7 @@ from training.dataset import (
     write_shard,
 )
 from training.rollouts import RolloutConfig, rollout_world
-from training.worlds import ALL_KINDS, hash_int, rollout_worlds
+from training.worlds import ALL_KINDS, is_validation_key, rollout_worlds
 
 STRUCTURED_HEAVY = ("rooms", "corridors", "traps") * 2 + ("sphere_box", "planes")
 
@@ -115,7 +115,7 @@ def write_manifest(out: Path, cfg: OnPolicyConfig, worlds: list[tuple[str, int]]
     for world, _ in worlds:
         path = out / shard_name(world)
         k, sha, _ = shard_info(path)
-        split = "val" if hash_int(f"split/{world}") / 2**64 < cfg.val_fraction else "train"
+        split = "val" if is_validation_key(world, cfg.val_fraction) else "train"
         entries.append({"key": world, "shard": path.name, "n_samples": k, "split": split,
                         "sha256": sha, "status": "ok" if k else "rejected"})
         h.update(f"{path.name}:{sha}".encode())

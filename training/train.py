@@ -71,6 +71,11 @@ class TrainConfig:
             raise ValueError(f"--model must be one of {TRAINABLE}, got {self.model!r}")
 
     @property
+    def data_dirs(self) -> list[str]:
+        """Every set read: ``data``, then ``extra_data``."""
+        return [self.data, *self.extra_data]
+
+    @property
     def resolved_lr(self) -> float:
         if self.lr is not None:
             return self.lr
@@ -144,6 +149,14 @@ def tensor_split(data_dirs: list[str], split: str, directions: torch.Tensor, max
     label_dir = torch.from_numpy(arr.label_dir)
     goal_feat = encode_goal(torch.from_numpy(arr.rel_goal_m), max_range_m)
     return TensorSplit(torch.from_numpy(arr.rays), goal_feat, label_indices(label_dir, directions), label_dir)
+
+
+def manifest_of(cfg: TrainConfig) -> dict:
+    """The manifest of ``cfg``'s sets read as one; a bad or missing set exits with one line."""
+    try:
+        return combined_manifest(cfg.data_dirs)
+    except (DatasetError, FileNotFoundError) as e:
+        raise SystemExit(f"training.train: {e}") from e
 
 
 def place(data: TensorSplit, device: torch.device) -> TensorSplit:
@@ -253,21 +266,18 @@ def fit(cfg: TrainConfig, resume: dict | None = None, progress: bool = True) -> 
         torch.set_num_threads(cfg.threads)
     if device.type == "cuda":
         torch.set_float32_matmul_precision("high")
-    dirs_in = [cfg.data, *cfg.extra_data]
-    try:
-        man = combined_manifest(dirs_in)
-    except (DatasetError, FileNotFoundError) as e:
-        raise SystemExit(f"training.train: {e}") from e
+    man = manifest_of(cfg)
     if resume is not None and resume["dataset_hash"] != man["dataset_hash"]:
         raise SystemExit(f"--resume: checkpoint dataset {resume['dataset_hash']} != {cfg.data} "
                          f"({man['dataset_hash']})")
     n_rays, L = man["config"]["n_rays"], man["config"]["max_range_m"]
     st = init_run(cfg, n_rays, device, resume)
     dirs = st.model.directions.cpu()
-    train = place(tensor_split(dirs_in, "train", dirs, L, progress, cfg.label), device)
-    val = place(tensor_split(dirs_in, "val", dirs, L, progress, cfg.label), device)
+    train = place(tensor_split(cfg.data_dirs, "train", dirs, L, progress, cfg.label), device)
+    val = place(tensor_split(cfg.data_dirs, "val", dirs, L, progress, cfg.label), device)
     if len(train) == 0 or len(val) == 0:
-        raise SystemExit(f"{' + '.join(dirs_in)}: empty split (train {len(train)}, val {len(val)} samples)")
+        raise SystemExit(f"{' + '.join(cfg.data_dirs)}: empty split "
+                         f"(train {len(train)}, val {len(val)} samples)")
     vidx = val_subset(len(val), cfg)
     print(f"train {len(train)} / val {len(val)} samples on {device}, label {cfg.label.kind} "
           f"({cfg.label.array}), lr {cfg.resolved_lr:g}, "
@@ -360,11 +370,8 @@ def score(ckpt: str, cfg: TrainConfig, progress: bool = True) -> dict:
     split of ``cfg``'s sets (``cfg.val_samples`` of them, the subset training draws)."""
     device = resolve_device(cfg.device)
     model, _ = load_model(ckpt, expect_arch=TRAINABLE)
-    try:
-        man = combined_manifest([cfg.data, *cfg.extra_data])
-    except (DatasetError, FileNotFoundError) as e:
-        raise SystemExit(f"training.train: {e}") from e
-    val = tensor_split([cfg.data, *cfg.extra_data], "val", model.directions.cpu(),
+    man = manifest_of(cfg)
+    val = tensor_split(cfg.data_dirs, "val", model.directions.cpu(),
                        man["config"]["max_range_m"], progress, cfg.label)
     return {"checkpoint": ckpt, "dataset_hash": man["dataset_hash"], "val_total": len(val),
             **evaluate(model.to(device), val, val_subset(len(val), cfg), cfg, device)}

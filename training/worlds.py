@@ -64,7 +64,12 @@ def world_seed(job: WorldJob) -> int:
 
 
 def is_validation(job: WorldJob, val_fraction: float) -> bool:
-    return hash_int(f"split/{job.key}") / 2**64 < val_fraction
+    return is_validation_key(job.key, val_fraction)
+
+
+def is_validation_key(key: str, val_fraction: float) -> bool:
+    """Whether the world named ``key`` is held out: a hash of the key, uniform in [0, 1)."""
+    return hash_int(f"split/{key}") / 2**64 < val_fraction
 
 
 def rollout_worlds(kinds: tuple[str, ...], seed: int, count: int, offset: int) -> list[tuple[str, int]]:
