@@ -30,8 +30,8 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # 0.88 (0.79, p 0.035), sun3d 1.00 (1.00), bundlefusion_apt0 0.60 (0.61: +0/-1 against the ffn,
 # results/scans/eval_paired_vs_ffn.md). Against it (tenth session,
 # results/scans/eval2000b100_paired_vs_ffn.md): on the real fr079 floor it loses to the ffn, 0.80
-# against 0.92 (+0/-6, p 0.031, 50 episodes), and ffn_trail leads there (0.94); kept first until
-# fr079 has its 100 episodes (issue 12).
+# against 0.92 (+0/-6, p 0.031, 50 episodes; ffn_trail 0.94, not significantly above either);
+# kept first until fr079 has its 100 episodes (issue 12).
 BEST_ORDER = ("ffn_mix_trail", "ffn", "rnn", "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 

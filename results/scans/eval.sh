@@ -15,7 +15,8 @@
 # none) scales the budget to max(STEPS, PER_M x route) and tags the files eval<STEPS>b<PER_M>_*:
 # fr079 (routes up to 40 m) ran with WORLDS=fr079 STEPS=2000 PER_M=100 (results/transfer/README.md,
 # "Episode length": 4 s per metre of route, twice what the planners need at their 0.5 m/s),
-# RUNS=50 and PLANNERS="expert ffn_mix_trail baseline", then PLANNERS=ffn (tenth session).
+# RUNS=50 and PLANNERS="expert ffn_mix_trail baseline", then PLANNERS=ffn, then PLANNERS=ffn_trail
+# JOBS=1 (tenth session).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 steps="${STEPS:-1000}"; tag=$([ "$steps" = 1000 ] && echo eval || echo "eval$steps")
