@@ -103,6 +103,35 @@ def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE, arc
                           trail=trail))
 
 
+def ensemble_planner(names: tuple[str, ...], decode: DecodeConfig = DEFAULT_DECODE,
+                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
+                     rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
+                     memory: RayMemoryConfig = DEFAULT_MEMORY, trail: TrailConfig = DEFAULT_TRAIL,
+                     label: str = "ffn_ens") -> RmpPlanner:
+    """The RMP planner whose goal direction is decoded from the equal mixture of the shipped FFN
+    weights ``names`` (``planner.npnet.NumpyEnsemble``); raises CheckpointError."""
+    if threads is not None:
+        limit_threads(threads)
+    models = [load_model(weights_path(n), expect_arch="ffn")[0] for n in names]
+    source = LearnedDirection(models[0], decode, "numpy", memory, trail, members=tuple(models[1:]))
+    return RmpPlanner(planner_label(label, "numpy", decode, trail), source,
+                      obstacle=obstacle, goal=goal, rmp=rmp, memory=memory)
+
+
+# The ensembles: name -> the shipped FFN weights they mix in equal parts. ``ffn_ens`` mixes the
+# paper-worlds FFN (which transfers to the real fr079 floor) with the structured-family retrain
+# ``ffn_mix`` (which leads on the generated indoor split): issue 12, eleventh session.
+ENSEMBLES = {"ffn_ens": ("ffn", "ffn_mix")}
+
+
+def _register_ensemble(label: str, names: tuple[str, ...], decode: DecodeConfig = DEFAULT_DECODE,
+                       trail: TrailConfig = DEFAULT_TRAIL) -> None:
+    register(planner_label(label, "numpy", decode, trail),
+             available=lambda: all(weights_path(n).is_file() for n in names),
+             identity=lambda: "+".join(weights_id(n) for n in names))(
+        functools.partial(ensemble_planner, names, decode=decode, trail=trail, label=label))
+
+
 # Other shipped weights of the same architectures, each its own planner (and ``<name>_modes``), so
 # that old and new weights fly the same episodes and pair episode by episode: name -> architecture.
 NAMED_WEIGHTS = {"ffn_ft": "ffn", "ffn_ftc": "ffn", "ffn_mix": "ffn", "ffn_bgeo": "ffn", "ffn_bclr": "ffn",
@@ -118,3 +147,7 @@ for _name, _arch in NAMED_WEIGHTS.items():
     _register(_name, "numpy", arch=_arch)
     _register(_name, "numpy", MODES_DECODE, arch=_arch)
     _register(_name, "numpy", MODES_DECODE, arch=_arch, trail=TRAIL)
+for _label, _names in ENSEMBLES.items():
+    _register_ensemble(_label, _names)
+    _register_ensemble(_label, _names, MODES_DECODE)
+    _register_ensemble(_label, _names, MODES_DECODE, trail=TRAIL)

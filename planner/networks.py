@@ -29,7 +29,7 @@ from torch import nn
 
 from planner.base import DistributionOutput, PlanOutput, ScalarOutput, VectorOutput
 from planner.decoding import DEFAULT_DECODE, DEFAULT_TRAIL, DecodeConfig, ModeChoice, ModeDecoder, TrailConfig
-from planner.npnet import NpState, NumpyNet
+from planner.npnet import NpState, NumpyEnsemble, NumpyNet
 from planner.raymemory import DEFAULT_MEMORY, RayMemory, RayMemoryConfig
 from scenes.constants import N_RAYS, RAY_RANGE_M, TOP_K
 
@@ -253,7 +253,9 @@ class LearnedDirection:
     float32 activations, compiled: faster again, directions within a few degrees of float32);
     ``"torch"`` runs the module itself (on its device). ``decode`` (``planner.decoding``) turns the
     distribution into the direction: rmp_dl's top-k mean (default) or mode selection, whose
-    previous choice (and, with a ``trail``, its breadcrumbs) is per-episode state too.
+    previous choice (and, with a ``trail``, its breadcrumbs) is per-episode state too. ``members``
+    (further FFNs) make the query the equal mixture of ``model``'s and their distributions
+    (``planner.npnet.NumpyEnsemble``).
     """
 
     needs_geodesic = False
@@ -261,7 +263,7 @@ class LearnedDirection:
 
     def __init__(self, model: HaltonDirectionNet, decode: DecodeConfig = DEFAULT_DECODE,
                  engine: str = "numpy", memory: RayMemoryConfig = DEFAULT_MEMORY,
-                 trail: TrailConfig = DEFAULT_TRAIL):
+                 trail: TrailConfig = DEFAULT_TRAIL, members: tuple[HaltonDirectionNet, ...] = ()):
         if engine not in self.ENGINES:
             raise ValueError(f"engine must be one of {self.ENGINES}, got {engine!r}")
         if not isinstance(decode, DecodeConfig):
@@ -274,7 +276,10 @@ class LearnedDirection:
         self.model = model.eval()
         self.decode_cfg, self.top_k, self.trail_cfg = decode, decode.top_k, trail
         self.engine = engine
-        self._np = NumpyNet(model) if engine == "numpy" else _quant_net(model) if engine == "int8" else None
+        if members and engine != "numpy":
+            raise ValueError("LearnedDirection: an ensemble (members) runs on the numpy engine only")
+        self._np = NumpyEnsemble((model, *members)) if members else NumpyNet(model) if engine == "numpy" \
+            else _quant_net(model) if engine == "int8" else None
         self._modes = None if decode.mode == "topk" else \
             ModeDecoder(decode, model.directions.detach().cpu().numpy().astype(np.float64), trail)
         self._state: LstmState | NpState | None = None

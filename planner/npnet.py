@@ -198,3 +198,41 @@ class NumpyNet:
     def decode(self, logits: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """(unit direction (3,) float64, probs (n,) float32) as ``networks.decode_topk``."""
         return decode_topk_one(np.asarray(logits, np.float32), self.directions, int(k))
+
+
+class NumpyEnsemble:
+    """The equal-weight mixture of several feed-forward ``NumpyNet``s over the same Halton directions
+    (issue 12, eleventh session: a deep-ensemble average for transfer; Lakshminarayanan et al. 2017).
+
+    ``step`` returns logits ``log(mean_i softmax(logits_i))``, so ``decode``'s softmax of them is the
+    mixture distribution itself, and every decoding (top-k mean, mode selection, the trail) reads it
+    as it reads one network's. Members carry no state (FFNs only)."""
+
+    def __init__(self, models: tuple[nn.Module, ...]):
+        if len(models) < 2:
+            raise ValueError(f"NumpyEnsemble needs at least two networks, got {len(models)}")
+        self.members = tuple(NumpyNet(m) for m in models)
+        first = self.members[0]
+        for m in self.members[1:]:
+            if m.lstm is not None or first.lstm is not None:
+                raise ValueError("NumpyEnsemble: members must be feed-forward (no LSTM state to carry)")
+            if m.directions.shape != first.directions.shape or \
+                    not np.allclose(m.directions, first.directions, atol=1e-6):
+                raise ValueError("NumpyEnsemble: members must share the Halton output directions")
+            if m.cfg.max_range_m != first.cfg.max_range_m:
+                raise ValueError("NumpyEnsemble: members must share the ray range L")
+        self.cfg, self.directions, self.lstm = first.cfg, first.directions, None
+
+    def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray, state: None = None) -> NpOutput:
+        """Log of the mixture's probabilities (n,) float32 from one reading."""
+        probs = np.zeros(len(self.directions))
+        for m in self.members:
+            z = m.step(rays_m, rel_goal_m).logits.astype(np.float64)
+            e = np.exp(z - z.max())
+            probs += e / e.sum()
+        return NpOutput(np.log(probs / len(self.members) + 1e-30).astype(np.float32), None, None)
+
+    def weight_bytes(self) -> int:
+        return sum(m.weight_bytes() for m in self.members)
+
+    decode = NumpyNet.decode

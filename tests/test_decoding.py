@@ -10,6 +10,7 @@ from planner.base import Observation
 from planner.decoding import (
     DEFAULT_DECODE,
     MODES_DECODE,
+    TRAIL,
     DecodeConfig,
     ModeDecoder,
     cluster_modes,
@@ -258,6 +259,17 @@ def test_modes_planners_fly_the_shipped_weights_under_their_own_name(shipped_ffn
     assert planner_label("ffn", "int8", MODES_DECODE) == "ffn_int8_modes"
     tuned = make_planner("ffn_modes", decode=DecodeConfig(mode="modes", switch_margin=2.0))
     assert tuned.name == "ffn_modes" and tuned.direction_source.decode_cfg.switch_margin == 2.0
+
+
+def test_ensemble_planners_mix_the_shipped_weights_they_name(shipped_ffn):
+    from planner.learned import ENSEMBLES, weights_id
+    from planner.registry import make_planner, planner_identity
+
+    assert ENSEMBLES["ffn_ens"] == ("ffn", "ffn_mix")
+    assert planner_identity("ffn_ens_trail") == f"{weights_id('ffn')}+{weights_id('ffn_mix')}"
+    p = make_planner("ffn_ens_trail")
+    assert p.name == "ffn_ens_trail" and p.direction_source.trail_cfg == TRAIL
+    assert len(p.direction_source._np.members) == 2
 
 
 # ------------------------------------------------------------------ the breadcrumb trail (*_trail)

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from planner.networks import HaltonDirectionNet, LearnedDirection, network_config
-from planner.npnet import NumpyNet, centred_layers, decode_topk_one, kth_largest, run_stack
+from planner.npnet import NumpyEnsemble, NumpyNet, centred_layers, decode_topk_one, kth_largest, run_stack
 from scenes.halton import halton_directions
 
 torch.set_num_threads(1)
@@ -76,6 +76,39 @@ def test_learned_direction_engines_agree_and_reject_unknown():
         assert sa.lstm_influence == pytest.approx(sb.lstm_influence, abs=1e-5)
     with pytest.raises(ValueError, match="engine"):
         LearnedDirection(net, engine="tensorrt")
+
+
+def test_ensemble_is_the_mean_of_its_members_softmax():
+    """Oracle: the two PyTorch networks' softmax, averaged; a network mixed with itself is itself."""
+    a, b, (rays, goal) = make("ffn", 1), make("ffn", 2), inputs(3, seed=2)
+    ens, alone = NumpyEnsemble((a, b)), NumpyEnsemble((a, a))
+    with torch.no_grad():
+        pa = torch.softmax(a(torch.from_numpy(rays), torch.from_numpy(goal)).logits, -1).numpy()
+        pb = torch.softmax(b(torch.from_numpy(rays), torch.from_numpy(goal)).logits, -1).numpy()
+    for t in range(3):
+        direction, probs = ens.decode(ens.step(rays[t], goal[t]).logits, 50)
+        np.testing.assert_allclose(probs, (pa[t] + pb[t]) / 2, atol=1e-6)
+        top = np.argsort(-probs)[:50]
+        ref = (probs[top, None] * a.directions.numpy()[top]).sum(0)
+        np.testing.assert_allclose(direction, ref / np.linalg.norm(ref), atol=1e-5)
+        _, self_mix = alone.decode(alone.step(rays[t], goal[t]).logits, 50)
+        np.testing.assert_allclose(self_mix, pa[t], atol=1e-6)
+    planner = LearnedDirection(a, members=(b,))
+    np.testing.assert_allclose(planner.step(rays[1], goal[1]).probs, (pa[1] + pb[1]) / 2, atol=1e-6)
+    assert planner.memory_bytes() == NumpyNet(a).weight_bytes() + NumpyNet(b).weight_bytes()
+
+
+def test_ensemble_rejects_mismatched_members():
+    a = make("ffn")
+    with pytest.raises(ValueError, match="at least two"):
+        NumpyEnsemble((a,))
+    with pytest.raises(ValueError, match="feed-forward"):
+        NumpyEnsemble((a, make("rnn")))
+    shuffled = HaltonDirectionNet(network_config("ffn"), halton_directions(1024)[::-1].copy()).eval()
+    with pytest.raises(ValueError, match="Halton output directions"):
+        NumpyEnsemble((a, shuffled))
+    with pytest.raises(ValueError, match="numpy engine"):
+        LearnedDirection(a, engine="torch", members=(make("ffn", 1),))
 
 
 def test_decode_topk_hand_case_with_ties():
