@@ -273,7 +273,7 @@ class LearnedDirection:
                              f"{model.cfg.n_rays} directions")
         if trail.weight > 0.0 and decode.mode == "topk":
             raise ValueError("LearnedDirection: a trail discounts modes; it needs DecodeConfig(mode='modes')")
-        self.model = model.eval()
+        self.model, self.members = model.eval(), tuple(m.eval() for m in members)
         self.decode_cfg, self.top_k, self.trail_cfg = decode, decode.top_k, trail
         self.engine = engine
         if members and engine != "numpy":

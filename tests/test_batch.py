@@ -13,8 +13,8 @@ import pytest
 import torch
 
 from planner.decoding import DEFAULT_TRAIL
-from planner.networks import DirectionStep, LearnedDirection
-from planner.npnet import decode_topk_one
+from planner.networks import DirectionStep, HaltonDirectionNet, LearnedDirection, network_config
+from planner.npnet import NumpyEnsemble, decode_topk_one
 from planner.policies import (
     DEFAULT_GOAL,
     DEFAULT_OBSTACLE,
@@ -33,6 +33,7 @@ from sim.configtree import ConfigError
 from sim.eval import runner
 from sim.eval.batch import (
     Lockstep,
+    NetworkDirections,
     goal_batch,
     obstacle_batch,
     resolve_batch,
@@ -211,3 +212,18 @@ def test_evaluate_backend_batch_refuses_the_quadrotor_in_one_line(tmp_path, caps
     assert evaluate.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "point mass" in err[0]
+
+
+def test_batched_ensemble_logits_are_its_networks_mean_softmax():
+    """An ensemble's batched forward against ``planner.npnet.NumpyEnsemble`` (batch 1), row by row."""
+    nets = []
+    for seed in (3, 4):
+        torch.manual_seed(seed)
+        nets.append(HaltonDirectionNet(network_config("ffn"), halton_directions(1024)).eval())
+    source, ref = LearnedDirection(nets[0], members=(nets[1],)), NumpyEnsemble(tuple(nets))
+    rng = np.random.default_rng(5)
+    dist, goal = rng.uniform(0.1, 10.0, (3, 1024)), rng.uniform(-8.0, 8.0, (3, 3))
+    logits, _ = NetworkDirections(source, 3).logits(np.arange(3), goal, dist)
+    for j in range(3):
+        want = ref.decode(ref.step(dist[j], goal[j]).logits, 50)[1]
+        np.testing.assert_allclose(ref.decode(logits[j], 50)[1], want, atol=1e-6)

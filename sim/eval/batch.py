@@ -173,11 +173,14 @@ class NetworkDirections:
     """A ``LearnedDirection``'s network over the batch: one torch forward of (k, n) rays in ``dtype`` on
     ``device``, each episode's LSTM state (h, c) gathered and scattered by lane, and every row decoded
     as ``LearnedDirection`` decodes (``decode_topk_one``; mode selection: one ``ModeDecoder`` per
-    episode). Outputs ``lstm_influence`` (RNN), ``mode_count`` and ``mode_switch`` (modes)."""
+    episode). Outputs ``lstm_influence`` (RNN), ``mode_count`` and ``mode_switch`` (modes). An
+    ensemble's (``LearnedDirection.members``) logits are the log of its networks' mean softmax, as
+    ``planner.npnet.NumpyEnsemble``'s."""
 
     def __init__(self, source: LearnedDirection, lanes: int, dtype: torch.dtype = torch.float32,
                  device: str = "cpu"):
         self.model = copy.deepcopy(source.model).to(dtype=dtype, device=device).eval()
+        self.members = [copy.deepcopy(m).to(dtype=dtype, device=device).eval() for m in source.members]
         self.dtype, self.device, self.k = dtype, device, source.top_k
         self.dirs = source.model.directions.detach().cpu().numpy().astype(np.float32).astype(np.float64)
         hid = self.model.cfg.lstm_hidden
@@ -197,7 +200,11 @@ class NetworkDirections:
             for s, new in zip(self.state, out.state, strict=True):
                 s[:, lanes] = new
         infl = None if out.lstm_influence is None else out.lstm_influence.cpu().numpy().astype(np.float64)
-        return out.logits.cpu().numpy(), infl
+        if not self.members:
+            return out.logits.cpu().numpy(), infl
+        probs = sum(torch.softmax(m(r, g).logits.double(), -1) for m in self.members) \
+            + torch.softmax(out.logits.double(), -1)
+        return torch.log(probs / (1 + len(self.members)) + 1e-30).float().cpu().numpy(), infl
 
     def __call__(self, lanes, pos, vel, dist, goal, time_s) -> tuple[np.ndarray, dict]:
         logits, infl = self.logits(lanes, goal - pos, dist)
