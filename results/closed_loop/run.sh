@@ -5,7 +5,8 @@
 # planes:50. Resumable: re-running skips done rows. WORLDS, PLANNERS, JOBS and DYNAMICS (pointmass or
 # quadrotor; the quadrotor rows ran with DYNAMICS=quadrotor WORLDS=sphere_box:120 PLANNERS="baseline ffn rnn")
 # override the defaults.
-# Learned planners use the shipped weights (planner/weights/*.pt); missing ones are skipped. The int8
+# Learned planners use the shipped weights (planner/weights/*.pt); missing ones are skipped. The
+# ensemble ran with WORLDS="sphere_box:120 planes:50" PLANNERS=ffn_ens_trail (eleventh session). The int8
 # query path of the same weights ran with WORLDS=sphere_box:120 PLANNERS="ffn_int8 rnn_int8 sffn_int8"
 # and WORLDS=planes:50 PLANNERS="ffn_int8 rnn_int8";
 # paired_int8.md pairs each with its float32 planner.
@@ -14,8 +15,8 @@ cd "$(dirname "$0")/../.."
 for w in ${WORLDS:-sphere_box:120 planes:50}; do
   tag="${w/sphere_box:/sb}"; tag="${tag/planes:/planes}"
   for p in ${PLANNERS:-baseline expert ffn sffn rnn}; do
-    wf="${p%_int8}"; wf="${wf%_modes}"; wf="${wf%_trail}"  # its weights file (ffn_int8, ffn_mix_modes, ffn_mix_trail: ffn, ffn_mix)
-    case "$p" in baseline|expert) ;; *) [ -f "planner/weights/$wf.pt" ] || continue ;; esac
+    # skipped where its weights are missing (the registry's availability: ffn_ens_* needs ffn and ffn_mix)
+    python -c "import sys; from planner.registry import is_available; sys.exit(not is_available('$p'))" || continue
     python -m sim.evaluate --max-steps 1000 --world "$w" --planner "$p" --dynamics "${DYNAMICS:-pointmass}" --protocol random \
       --runs 100 --seed 0 --jobs "${JOBS:-2}" --out "results/closed_loop/${tag}_random_${p}_${DYNAMICS:-pointmass}.csv"
   done
