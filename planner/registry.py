@@ -31,8 +31,12 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # results/scans/eval_paired_vs_ffn.md). Against it (tenth session,
 # results/scans/eval2000b100_paired_vs_ffn.md): on the real fr079 floor it loses to the ffn, 0.80
 # against 0.92 (+0/-6, p 0.031, 50 episodes; ffn_trail 0.94, not significantly above either);
-# kept first until fr079 has its 100 episodes (issue 12).
-BEST_ORDER = ("ffn_mix_trail", "ffn", "rnn", "sffn", "baseline")
+# ffn_ens_trail (eleventh session; planner.learned ENSEMBLES: ffn and ffn_mix mixed) is first by the
+# rule of results/transfer/choose_default.py (results/transfer/default.md): no real-scan loss against
+# the ffn, then the most development-split successes (71 of 90; ffn_mix_trail, 74, loses fr079).
+# Test split 0.75 / 0.72 / 0.79; fr079 0.99 (ffn 0.95, +4/-0; baseline 0.86, +13/-0);
+# bundlefusion_apt0 0.65 (ffn 0.61, +4/-0); sphere_box:120 0.96, planes:50 0.90 (ffn 0.89, 0.79).
+BEST_ORDER = ("ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn", "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 
 

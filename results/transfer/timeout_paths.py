@@ -1,5 +1,8 @@
 """Median path length (m) of the timed-out test-split episodes per planner and kind: whether a planner's
-failures stall (short paths) or cycle (long ones). ``python results/transfer/timeout_paths.py > results/transfer/test/timeout_paths.md``"""
+failures stall (short paths) or cycle (long ones).
+
+    python results/transfer/timeout_paths.py > results/transfer/test/timeout_paths.md
+"""
 
 import csv
 import statistics

@@ -6,7 +6,8 @@ Flies episode EPISODE of WORLD (random protocol, seed 0, 2000 steps, as results/
 with PLANNER (default ffn_mix_trail, a mode-selection planner) and prints a markdown table every K
 steps: position, the privileged geodesic direction's angle to the chosen mode and to each mode
 (mass @ angle, heaviest first), and the trail's crumb count. The geodesic field is read for the
-table only; the planner never sees it. ``--png`` also draws the path over the world's outline at
+table only; the planner never sees it. A line before the table counts the chosen direction's jumps
+and the stalled 3 s spans. ``--png`` also draws the path over the world's outline at
 the flight's median height, beside the expert's path. Tenth session: ``corridors:6:500 5`` (a
 doorway the network sends back down the corridor; then a sway between two modes).
 """
@@ -68,6 +69,18 @@ def table(episode, records, every: int) -> str:
     return "\n".join(lines)
 
 
+def chatter(records, window: int = 75) -> str:
+    """One line: how often the chosen direction jumps (> 20° between consecutive steps), how many
+    steps apart, and the share of ``window``-step spans (3 s) in which the vehicle moved < 0.5 m."""
+    pos = np.array([r[0] for r in records])
+    chosen = np.array([r[3] for r in records])
+    jumps = np.flatnonzero((chosen[1:] * chosen[:-1]).sum(1) < np.cos(np.radians(20.0)))
+    gap = f"{np.median(np.diff(jumps)):.0f}" if len(jumps) > 1 else "-"
+    stalled = np.linalg.norm(pos[window:] - pos[:-window], axis=1) < 0.5 if len(pos) > window else np.zeros(1)
+    return (f"chosen direction jumps > 20°: {len(jumps)} (median {gap} steps apart); "
+            f"{window}-step spans with < 0.5 m of progress: {100 * stalled.mean():.0f} %")
+
+
 def draw(cfg: RunConfig, episode, result, out: Path) -> None:
     expert = fly(config(cfg.world.spec, cfg.episode, "expert"), episode)
     fig = Figure(figsize=(10, 5))
@@ -97,6 +110,7 @@ def main() -> int:
     episode, result, records = recorded_flight(cfg)
     print(f"{a.planner} on {a.world} episode {a.episode}: {result.outcome.value}, {result.steps} steps, "
           f"{result.path_length_m:.1f} m\n")
+    print(chatter(records) + "\n")
     print(table(episode, records, a.every))
     if a.png:
         draw(cfg, episode, result, a.png)
