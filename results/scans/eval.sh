@@ -16,7 +16,9 @@
 # fr079 (routes up to 40 m) ran with WORLDS=fr079 STEPS=2000 PER_M=100 (results/transfer/README.md,
 # "Episode length": 4 s per metre of route, twice what the planners need at their 0.5 m/s),
 # RUNS=50 and PLANNERS="expert ffn_mix_trail baseline", then PLANNERS=ffn, then PLANNERS=ffn_trail
-# JOBS=1 (tenth session).
+# JOBS=1 (tenth session); eleventh session: RUNS=100 with PLANNERS="ffn_trail ffn baseline",
+# then PLANNERS=ffn_ens_trail, then PLANNERS=expert; and WORLDS=bundlefusion_apt0 / WORLDS=sun3d
+# with PLANNERS="ffn_ens_trail ffn_trail" at the default 1000 steps.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 steps="${STEPS:-1000}"; tag=$([ "$steps" = 1000 ] && echo eval || echo "eval$steps")
