@@ -166,7 +166,10 @@ class NumpyNet:
 
     def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray, state: NpState | None = None) -> NpOutput:
         """Logits (n,) from one reading; for the RNN also the next state and the LSTM influence."""
-        r, g = self.features(rays_m, rel_goal_m)
+        return self.forward_features(*self.features(rays_m, rel_goal_m), state)
+
+    def forward_features(self, r: np.ndarray, g: np.ndarray, state: NpState | None = None) -> NpOutput:
+        """``step`` from encoded features: ``r`` (n,) d / L, ``g`` (4,) (``features``)."""
         x = run_stack(np.concatenate([run_stack(r, self.ray, self.slope),
                                       run_stack(g, self.goal, self.slope)]), self.pre, self.slope)
         influence = None
@@ -225,9 +228,10 @@ class NumpyEnsemble:
 
     def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray, state: None = None) -> NpOutput:
         """Log of the mixture's probabilities (n,) float32 from one reading."""
+        r, g = self.members[0].features(rays_m, rel_goal_m)   # one encoding: the members share L
         probs = np.zeros(len(self.directions))
         for m in self.members:
-            z = m.step(rays_m, rel_goal_m).logits.astype(np.float64)
+            z = m.forward_features(r, g).logits.astype(np.float64)
             e = np.exp(z - z.max())
             probs += e / e.sum()
         return NpOutput(np.log(probs / len(self.members) + 1e-30).astype(np.float32), None, None)

@@ -49,8 +49,8 @@ def against(planner: str, ref: str, world: str) -> tuple[int, int, int, int] | N
     """(successes, episodes, only planner, only ref) on the episodes both flew, or None."""
     a, b = (outcomes(ROOT / "results" / SCANS[world].format(p=p)) for p in (planner, ref))
     common = sorted(set(a) & set(b))
-    if not common or planner == ref:
-        return None if not common else (sum(a[i] for i in common), len(common), 0, 0)
+    if not common:
+        return None
     return (sum(a[i] for i in common), len(common), sum(a[i] and not b[i] for i in common),
             sum(b[i] and not a[i] for i in common))
 
