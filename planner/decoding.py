@@ -24,6 +24,18 @@ the world. A crumb is dropped whenever the vehicle is ``spacing_m`` from the las
 (``trail_score``). A mode back into explored space loses to one into unexplored space, which is
 what breaks the long cycles the learned planners fly between rooms; a lone mode is followed.
 
+A ``StallConfig`` with ``window_steps > 0`` (issue 12, the twelfth session; the ``*_stall``
+planners, which also fly the trail) re-opens the choice where the followed mode makes no
+progress: when the vehicle's net travel over the last ``window_steps`` calls is below
+``min_progress_m``, the direction followed is recorded as *blocked* at the vehicle's position.
+A mode within ``keep_angle_deg`` of a block recorded within ``radius_m`` of the vehicle is not
+chosen while a mode with fewer such blocks exists among those selection considers (the heaviest
+and those of ``min_mode_mass`` or more; ``unblocked_score``). In the development split's stalls the network holds a mode close to the privileged
+geodesic direction while the planner pushes along another into a corner, and the hysteresis keeps
+it there for the rest of the episode (``results/transfer/dev/mode_trace.py``); a block that only
+halves the blocked mode's score was tried on one such episode first and let the heavier mode back
+within a few steps. Odometry only; nothing about obstacles is stored.
+
 The decoded direction is the chosen mode's mean direction. ``ModeDecoder`` carries the previous
 choice (and the trail) over an episode. Both kernels are compiled (numba): a few µs per 40 ms step for k = 50.
 Directions are unit vectors (n, 3), world frame; probabilities (n,) sum to 1.
@@ -32,6 +44,7 @@ Directions are unit vectors (n, 3), world frame; probabilities (n,) sum to 1.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -102,10 +115,33 @@ class TrailConfig:
             raise ValueError("TrailConfig.spacing_m must be > 0")
 
 
+@dataclass(frozen=True)
+class StallConfig:
+    """Mode selection re-opened at a stall (module doc); ``window_steps`` 0: never (the default).
+
+    The values were set before any run from what they stand for, not tuned."""
+
+    window_steps: int = 0        # a stall: net travel below min_progress_m over this many calls;
+    min_progress_m: float = 0.5  # 75 and 0.5 m: mode_trace.py's stalled span (3 s at 25 Hz)
+    radius_m: float = 1.0        # a block holds within this radius of where it was recorded
+    #                              (the trail's radius: a doorway is 0.8-1.2 m)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.window_steps, bool) or not isinstance(self.window_steps, int) \
+                or self.window_steps < 0:
+            raise ValueError(f"StallConfig.window_steps must be an int >= 0, got {self.window_steps!r}")
+        for name in ("min_progress_m", "radius_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"StallConfig.{name} must be a finite number >= 0, got {v!r}")
+
+
 DEFAULT_TRAIL = TrailConfig()                # no trail: every planner but the ``*_trail`` ones
 TRAIL = TrailConfig(weight=1.0)              # the ``*_trail`` planners (chosen on the development split)
 DEFAULT_DECODE = DecodeConfig()              # rmp_dl's top-50 decoding: the shipped results
 MODES_DECODE = DecodeConfig(mode="modes")    # the ``*_modes`` planners
+DEFAULT_STALL = StallConfig()                # no stall re-selection: every planner but ``*_stall``
+STALL = StallConfig(window_steps=75)         # the ``*_stall`` planners (with TRAIL)
 
 
 @njit(cache=True)
@@ -167,11 +203,12 @@ def cluster_modes(probs, directions, k, cluster_cos):  # pragma: no cover - comp
 def select_mode(mode_dirs, mode_mass, prev_dir, keep_cos, switch_margin, min_mode_mass):  # pragma: no cover
     """(index of the chosen mode, switched, number of modes considered). ``prev_dir`` (3,) is the
     previous step's chosen direction, zero on an episode's first step. The heaviest mode (lowest
-    index of equal masses) is always considered, the others only with ``min_mode_mass`` or more."""
+    index of equal masses) is always considered, the others only with ``min_mode_mass`` or more
+    (and more than zero)."""
     heaviest = int(np.argmax(mode_mass))
     kept, kept_cos, n = -1, -2.0, 0
     for i in range(len(mode_mass)):
-        if i != heaviest and mode_mass[i] < min_mode_mass:
+        if i != heaviest and (mode_mass[i] < min_mode_mass or not mode_mass[i] > 0.0):
             continue
         n += 1
         c = mode_dirs[i, 0] * prev_dir[0] + mode_dirs[i, 1] * prev_dir[1] + mode_dirs[i, 2] * prev_dir[2]
@@ -195,41 +232,88 @@ class ModeChoice(NamedTuple):
     switched: bool
     mode_dirs: np.ndarray      # (m, 3)
     mode_mass: np.ndarray      # (m,)
+    stalled: bool = False      # a stall re-opened this step's choice (``StallConfig``)
 
 
 class ModeDecoder:
-    """Mode selection with the previous choice (and, with a ``TrailConfig``, the crumbs: world
-    frame, metres) as per-episode state (``reset``)."""
+    """Mode selection with the previous choice (and, with a ``TrailConfig``, the crumbs; with a
+    ``StallConfig``, the recent positions and the blocks: world frame, metres) as per-episode state
+    (``reset``)."""
 
-    def __init__(self, cfg: DecodeConfig, directions: np.ndarray, trail: TrailConfig = DEFAULT_TRAIL):
-        self.cfg, self.trail = cfg, trail
+    def __init__(self, cfg: DecodeConfig, directions: np.ndarray, trail: TrailConfig = DEFAULT_TRAIL,
+                 stall: StallConfig = DEFAULT_STALL):
+        self.cfg, self.trail, self.stall = cfg, trail, stall
         self.directions = np.ascontiguousarray(directions, np.float64)
         self._cluster_cos, self._keep_cos = cfg.cluster_cos, cfg.keep_cos
-        self._prev = np.zeros(3)
-        self._crumbs = np.zeros((0, 3))
+        self.reset()
         self.decode(np.full(len(self.directions), 1.0 / len(self.directions), np.float32), np.zeros(3))
         self.reset()
 
     def reset(self) -> None:
         self._prev = np.zeros(3)
         self._crumbs = np.zeros((0, 3))   # (c, 3), grown only when a crumb is dropped
+        self._track: deque = deque(maxlen=self.stall.window_steps + 1)   # recent positions
+        self._since_stall = 0             # calls since the last stall (or the episode's start)
+        self._blocks = np.zeros((0, 6))   # (b, 6): where a stall was, and the direction followed
 
     def decode(self, probs: np.ndarray, position_m: np.ndarray | None = None) -> ModeChoice:
         """The chosen mode of ``probs`` (n,) (float32 or float64) given the previous choice; with a
-        trail, ``position_m`` (3,) world frame is where the vehicle is now (required)."""
+        trail or a stall config, ``position_m`` (3,) world frame is where the vehicle is now
+        (required)."""
         dirs, mass = cluster_modes(probs, self.directions, self.cfg.top_k, self._cluster_cos)
-        score = mass
-        if self.trail.weight > 0.0:
+        score, stalled = mass, False
+        if self.trail.weight > 0.0 or self.stall.window_steps > 0:
             if position_m is None:
-                raise ValueError("ModeDecoder: a trail needs the vehicle's position")
+                raise ValueError("ModeDecoder: a trail or a stall config needs the vehicle's position")
             p = np.asarray(position_m, np.float64)
+        if self.trail.weight > 0.0:
             if not len(self._crumbs) or np.linalg.norm(p - self._crumbs[-1]) >= self.trail.spacing_m:
                 self._crumbs = np.vstack([self._crumbs, p])
             score = trail_score(dirs, mass, self._crumbs, p, self.trail)
+        if self.stall.window_steps > 0:
+            stalled = self._stalled(p)
+            if stalled:
+                self._blocks = np.vstack([self._blocks, np.concatenate([p, self._prev])])
+            score = unblocked_score(score, mass, block_counts(dirs, self._blocks, p, self.stall.radius_m,
+                                                             self._keep_cos), self.cfg.min_mode_mass)
         i, switched, n = select_mode(dirs, score, self._prev, self._keep_cos, self.cfg.switch_margin,
                                      self.cfg.min_mode_mass)
         self._prev = dirs[i]
-        return ModeChoice(dirs[i], n, switched, dirs, mass)
+        return ModeChoice(dirs[i], n, switched, dirs, mass, stalled)
+
+    def _stalled(self, p: np.ndarray) -> bool:
+        """Whether the net travel over the last ``window_steps`` calls, ``p`` included, is below
+        ``min_progress_m`` with no stall in that window (then a stall is counted here)."""
+        self._track.append(p)
+        self._since_stall += 1
+        if self._since_stall < self.stall.window_steps or len(self._track) < self._track.maxlen:
+            return False
+        if np.linalg.norm(p - self._track[0]) >= self.stall.min_progress_m:
+            return False
+        self._since_stall = 0
+        return True
+
+
+def unblocked_score(score: np.ndarray, mass: np.ndarray, blocks: np.ndarray, min_mode_mass: float) -> np.ndarray:
+    """``score`` (m,) with zero (never chosen) for each mode that has more blocks (m,) than the least
+    blocked of the modes that ``select_mode`` considers (the heaviest ``mass`` and every mode with
+    ``min_mode_mass`` or more): a blocked direction yields only to modes that count."""
+    considered = mass >= min_mode_mass
+    considered[int(np.argmax(mass))] = True
+    fewest = blocks[considered].min()
+    return np.where(considered & (blocks <= fewest), score, 0.0)
+
+
+def block_counts(mode_dirs: np.ndarray, blocks: np.ndarray, position_m: np.ndarray, radius_m: float,
+                 keep_cos: float) -> np.ndarray:
+    """Blocks (m,) of each mode: the records of ``blocks`` (b, 6: position, unit direction followed;
+    world frame) within ``radius_m`` of ``position_m`` (3,) whose direction lies within the keep
+    angle (cosine ``keep_cos``) of the mode's (``mode_dirs`` (m, 3) unit)."""
+    if not len(blocks):
+        return np.zeros(len(mode_dirs))
+    near = ((blocks[:, :3] - position_m[None, :]) ** 2).sum(-1) <= radius_m ** 2       # (b,)
+    same = mode_dirs @ blocks[:, 3:].T >= keep_cos                                      # (m, b)
+    return (same & near[None, :]).sum(1).astype(np.float64)
 
 
 def trail_score(mode_dirs: np.ndarray, mode_mass: np.ndarray, crumbs_m: np.ndarray,

@@ -19,7 +19,8 @@ import torch
 from threadpoolctl import threadpool_limits
 
 from planner.checkpoint import file_id, load_model
-from planner.decoding import DEFAULT_DECODE, DEFAULT_TRAIL, MODES_DECODE, TRAIL, DecodeConfig, TrailConfig
+from planner.decoding import (DEFAULT_DECODE, DEFAULT_STALL, DEFAULT_TRAIL, MODES_DECODE, STALL, TRAIL, DecodeConfig,
+                              StallConfig, TrailConfig)
 from planner.networks import ARCHS, LearnedDirection
 from planner.policies import DEFAULT_GOAL, DEFAULT_OBSTACLE, GoalConfig, ObstacleConfig
 from planner.raymemory import DEFAULT_MEMORY, RayMemoryConfig
@@ -58,11 +59,14 @@ def limit_threads(n: int) -> None:
 
 
 def planner_label(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE,
-                  trail: TrailConfig = DEFAULT_TRAIL) -> str:
+                  trail: TrailConfig = DEFAULT_TRAIL, stall: StallConfig = DEFAULT_STALL) -> str:
     """Registry name of network ``name`` through ``engine``: ``ffn`` (float32 NumPy), ``ffn_int8``...,
     with ``_modes`` appended under mode selection (``ffn_modes``), ``_trail`` under mode selection
-    with a breadcrumb trail (``ffn_mix_trail``)."""
+    with a breadcrumb trail (``ffn_mix_trail``), ``_stall`` under mode selection re-opened at
+    stalls (``ffn_ens_stall``: registered with the trail too)."""
     label = name if engine == "numpy" else f"{name}_{engine}"
+    if stall.window_steps > 0:
+        return f"{label}_stall"
     if trail.weight > 0.0:
         return f"{label}_trail"
     return label if decode.mode == "topk" else f"{label}_{decode.mode}"
@@ -73,7 +77,7 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
                     rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
                     engine: str = "numpy", memory: RayMemoryConfig = DEFAULT_MEMORY,
-                    trail: TrailConfig = DEFAULT_TRAIL) -> RmpPlanner:
+                    trail: TrailConfig = DEFAULT_TRAIL, stall: StallConfig = DEFAULT_STALL) -> RmpPlanner:
     """Planner ``name`` from ``checkpoint`` (default: the shipped weights); raises CheckpointError.
 
     Batch-1 inference gains nothing from intra-op threads and loses much to oversubscription when
@@ -82,39 +86,40 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
     the query path (``LearnedDirection``): ``"numpy"`` (default: float32, the shipped results),
     ``"int8"`` (int8 weights, the ``<name>_int8`` planners) or ``"torch"``. ``decode`` turns the
     network's distribution into the direction (``planner.decoding``: rmp_dl's top-50 mean by default);
-    ``trail`` discounts mode selection's modes by the vehicle's own breadcrumbs (``planner.decoding``).
+    ``trail`` discounts mode selection's modes by the vehicle's own breadcrumbs and ``stall``
+    re-opens the selection where the followed mode makes no progress (``planner.decoding``).
     ``arch`` is the network type when ``name`` names other weights of it (``NAMED_WEIGHTS``).
     """
     if threads is not None:
         limit_threads(threads)
     model, _ = load_model(checkpoint or weights_path(name), expect_arch=arch or name)
-    return RmpPlanner(planner_label(name, engine, decode, trail),
-                      LearnedDirection(model, decode, engine, memory, trail),
+    return RmpPlanner(planner_label(name, engine, decode, trail, stall),
+                      LearnedDirection(model, decode, engine, memory, trail, stall=stall),
                       obstacle=obstacle, goal=goal, rmp=rmp, memory=memory)
 
 
 def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE, arch: str | None = None,
-              trail: TrailConfig = DEFAULT_TRAIL) -> None:
-    """Planner ``name`` (float32), ``name_int8``, ``name_modes`` or ``name_trail``: the same shipped
-    weights (same identity), another query path or decoding."""
-    register(planner_label(name, engine, decode, trail), available=lambda: weights_path(name).is_file(),
+              trail: TrailConfig = DEFAULT_TRAIL, stall: StallConfig = DEFAULT_STALL) -> None:
+    """Planner ``name`` (float32), ``name_int8``, ``name_modes``, ``name_trail`` or ``name_stall``:
+    the same shipped weights (same identity), another query path or decoding."""
+    register(planner_label(name, engine, decode, trail, stall), available=lambda: weights_path(name).is_file(),
              identity=lambda: weights_id(name))(
         functools.partial(learned_planner, name, engine=engine, decode=decode, arch=arch or name,
-                          trail=trail))
+                          trail=trail, stall=stall))
 
 
 def ensemble_planner(names: tuple[str, ...], decode: DecodeConfig = DEFAULT_DECODE,
                      obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
                      rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
                      memory: RayMemoryConfig = DEFAULT_MEMORY, trail: TrailConfig = DEFAULT_TRAIL,
-                     label: str = "ffn_ens") -> RmpPlanner:
+                     label: str = "ffn_ens", stall: StallConfig = DEFAULT_STALL) -> RmpPlanner:
     """The RMP planner whose goal direction is decoded from the equal mixture of the shipped FFN
     weights ``names`` (``planner.npnet.NumpyEnsemble``); raises CheckpointError."""
     if threads is not None:
         limit_threads(threads)
     models = [load_model(weights_path(n), expect_arch="ffn")[0] for n in names]
-    source = LearnedDirection(models[0], decode, "numpy", memory, trail, members=tuple(models[1:]))
-    return RmpPlanner(planner_label(label, "numpy", decode, trail), source,
+    source = LearnedDirection(models[0], decode, "numpy", memory, trail, members=tuple(models[1:]), stall=stall)
+    return RmpPlanner(planner_label(label, "numpy", decode, trail, stall), source,
                       obstacle=obstacle, goal=goal, rmp=rmp, memory=memory)
 
 
@@ -125,11 +130,11 @@ ENSEMBLES = {"ffn_ens": ("ffn", "ffn_mix")}
 
 
 def _register_ensemble(label: str, names: tuple[str, ...], decode: DecodeConfig = DEFAULT_DECODE,
-                       trail: TrailConfig = DEFAULT_TRAIL) -> None:
-    register(planner_label(label, "numpy", decode, trail),
+                       trail: TrailConfig = DEFAULT_TRAIL, stall: StallConfig = DEFAULT_STALL) -> None:
+    register(planner_label(label, "numpy", decode, trail, stall),
              available=lambda: all(weights_path(n).is_file() for n in names),
              identity=lambda: "+".join(weights_id(n) for n in names))(
-        functools.partial(ensemble_planner, names, decode=decode, trail=trail, label=label))
+        functools.partial(ensemble_planner, names, decode=decode, trail=trail, label=label, stall=stall))
 
 
 # Other shipped weights of the same architectures, each its own planner (and ``<name>_modes``), so
@@ -143,11 +148,14 @@ for _name in ARCHS:
 for _name in ("ffn", "rnn"):
     _register(_name, "numpy", MODES_DECODE)
     _register(_name, "numpy", MODES_DECODE, trail=TRAIL)
+    _register(_name, "numpy", MODES_DECODE, trail=TRAIL, stall=STALL)
 for _name, _arch in NAMED_WEIGHTS.items():
     _register(_name, "numpy", arch=_arch)
     _register(_name, "numpy", MODES_DECODE, arch=_arch)
     _register(_name, "numpy", MODES_DECODE, arch=_arch, trail=TRAIL)
+    _register(_name, "numpy", MODES_DECODE, arch=_arch, trail=TRAIL, stall=STALL)
 for _label, _names in ENSEMBLES.items():
     _register_ensemble(_label, _names)
     _register_ensemble(_label, _names, MODES_DECODE)
     _register_ensemble(_label, _names, MODES_DECODE, trail=TRAIL)
+    _register_ensemble(_label, _names, MODES_DECODE, trail=TRAIL, stall=STALL)

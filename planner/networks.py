@@ -28,7 +28,8 @@ import torch.nn.functional as F
 from torch import nn
 
 from planner.base import DistributionOutput, PlanOutput, ScalarOutput, VectorOutput
-from planner.decoding import DEFAULT_DECODE, DEFAULT_TRAIL, DecodeConfig, ModeChoice, ModeDecoder, TrailConfig
+from planner.decoding import (DEFAULT_DECODE, DEFAULT_STALL, DEFAULT_TRAIL, DecodeConfig, ModeChoice, ModeDecoder,
+                              StallConfig, TrailConfig)
 from planner.npnet import NpState, NumpyEnsemble, NumpyNet
 from planner.raymemory import DEFAULT_MEMORY, RayMemory, RayMemoryConfig
 from scenes.constants import N_RAYS, RAY_RANGE_M, TOP_K
@@ -253,7 +254,8 @@ class LearnedDirection:
     float32 activations, compiled: faster again, directions within a few degrees of float32);
     ``"torch"`` runs the module itself (on its device). ``decode`` (``planner.decoding``) turns the
     distribution into the direction: rmp_dl's top-k mean (default) or mode selection, whose
-    previous choice (and, with a ``trail``, its breadcrumbs) is per-episode state too. ``members``
+    previous choice (and, with a ``trail``, its breadcrumbs; with a ``stall`` config, its blocks) is
+    per-episode state too. ``members``
     (further FFNs) make the query the equal mixture of ``model``'s and their distributions
     (``planner.npnet.NumpyEnsemble``).
     """
@@ -263,7 +265,8 @@ class LearnedDirection:
 
     def __init__(self, model: HaltonDirectionNet, decode: DecodeConfig = DEFAULT_DECODE,
                  engine: str = "numpy", memory: RayMemoryConfig = DEFAULT_MEMORY,
-                 trail: TrailConfig = DEFAULT_TRAIL, members: tuple[HaltonDirectionNet, ...] = ()):
+                 trail: TrailConfig = DEFAULT_TRAIL, members: tuple[HaltonDirectionNet, ...] = (),
+                 stall: StallConfig = DEFAULT_STALL):
         if engine not in self.ENGINES:
             raise ValueError(f"engine must be one of {self.ENGINES}, got {engine!r}")
         if not isinstance(decode, DecodeConfig):
@@ -271,17 +274,18 @@ class LearnedDirection:
         if decode.top_k > model.cfg.n_rays:
             raise ValueError(f"DecodeConfig.top_k={decode.top_k} exceeds the network's "
                              f"{model.cfg.n_rays} directions")
-        if trail.weight > 0.0 and decode.mode == "topk":
-            raise ValueError("LearnedDirection: a trail discounts modes; it needs DecodeConfig(mode='modes')")
+        if (trail.weight > 0.0 or stall.window_steps > 0) and decode.mode == "topk":
+            raise ValueError("LearnedDirection: a trail or a stall config weighs modes; it needs "
+                             "DecodeConfig(mode='modes')")
         self.model, self.members = model.eval(), tuple(m.eval() for m in members)
-        self.decode_cfg, self.top_k, self.trail_cfg = decode, decode.top_k, trail
+        self.decode_cfg, self.top_k, self.trail_cfg, self.stall_cfg = decode, decode.top_k, trail, stall
         self.engine = engine
         if members and engine != "numpy":
             raise ValueError("LearnedDirection: an ensemble (members) runs on the numpy engine only")
         self._np = NumpyEnsemble((model, *members)) if members else NumpyNet(model) if engine == "numpy" \
             else _quant_net(model) if engine == "int8" else None
         self._modes = None if decode.mode == "topk" else \
-            ModeDecoder(decode, model.directions.detach().cpu().numpy().astype(np.float64), trail)
+            ModeDecoder(decode, model.directions.detach().cpu().numpy().astype(np.float64), trail, stall)
         self._state: LstmState | NpState | None = None
         self._dirs_checked = False
         self._memory = RayMemory(model.directions.detach().cpu().numpy().astype(np.float64), memory)
@@ -296,7 +300,7 @@ class LearnedDirection:
     def step(self, rays_m: np.ndarray, rel_goal_m: np.ndarray,
              position_m: np.ndarray | None = None) -> DirectionStep:
         """``rays_m`` (n,) metres along the Halton directions (inf = no hit); ``rel_goal_m`` (3,);
-        ``position_m`` (3,) world frame, needed by a ``TrailConfig`` with ``weight > 0``."""
+        ``position_m`` (3,) world frame, needed by a trail (``weight > 0``) or a stall config."""
         if self._np is not None:
             out = self._np.step(rays_m, rel_goal_m, self._state)
             self._state = out.state
@@ -325,7 +329,7 @@ class LearnedDirection:
     def direction(self, obs, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[PlanOutput, ...]]:
         """(unit direction (3,), outputs): ``output``, the distribution over the ray directions,
         [+ ``lstm_influence``] [+ with mode selection: ``mode_direction``, ``mode_count``,
-        ``mode_switch`` (0/1)]."""
+        ``mode_switch`` (0/1)] [+ with a stall config: ``mode_stall`` (0/1)]."""
         if not self._dirs_checked:
             self._check_range(obs.max_range_m)
         rays = self._memory.ranges(obs)  # other sensors' rays -> the network's directions (planner.raymemory)
@@ -338,6 +342,8 @@ class LearnedDirection:
             outputs += (VectorOutput("mode_direction", s.mode.direction),
                         ScalarOutput("mode_count", float(s.mode.n_modes)),
                         ScalarOutput("mode_switch", float(s.mode.switched)))
+            if self.stall_cfg.window_steps > 0:
+                outputs += (ScalarOutput("mode_stall", float(s.mode.stalled)),)
         return s.direction, outputs
 
     def memory_bytes(self) -> int:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from planner.checkpoint import file_id
-from planner.decoding import DEFAULT_TRAIL, DecodeConfig, TrailConfig
+from planner.decoding import DEFAULT_STALL, DEFAULT_TRAIL, DecodeConfig, StallConfig, TrailConfig
 from planner.mapbased import MapPlanConfig
 from planner.policies import GoalConfig, ObstacleConfig
 from planner.raymemory import DEFAULT_MEMORY, RayMemoryConfig
@@ -48,7 +48,7 @@ from sim.loop import EpisodeConfig
 from sim.sensing.rays import SensorConfig
 from sim.vehicles import VEHICLE_CONFIGS, PointMassConfig, QuadrotorConfig
 
-PLANNER_SECTIONS = ("obstacle", "goal", "rmp", "decode", "map_plan", "memory", "trail")
+PLANNER_SECTIONS = ("obstacle", "goal", "rmp", "decode", "map_plan", "memory", "trail", "stall")
 
 
 @dataclass(frozen=True)
@@ -76,6 +76,7 @@ class PlannerConfig:
     map_plan: MapPlanConfig | None = None
     memory: RayMemoryConfig | None = later(None, neutral=DEFAULT_MEMORY)  # learned planners' input
     trail: TrailConfig | None = later(None, neutral=DEFAULT_TRAIL)  # mode selection's breadcrumbs
+    stall: StallConfig | None = later(None, neutral=DEFAULT_STALL)  # mode selection at stalls
 
     def sections(self) -> dict:
         """The factory keyword arguments this config sets (its non-None sections)."""

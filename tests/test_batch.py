@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import torch
 
-from planner.decoding import DEFAULT_TRAIL
+from planner.decoding import DEFAULT_STALL, DEFAULT_TRAIL, StallConfig
 from planner.networks import DirectionStep, HaltonDirectionNet, LearnedDirection, network_config
 from planner.npnet import NumpyEnsemble, decode_topk_one
 from planner.policies import (
@@ -141,8 +141,8 @@ class Float64Direction(LearnedDirection):
     """The network in float64 at batch 1, decoded as ``planner.npnet`` decodes: the per-episode
     reference of the batch's float64 forward."""
 
-    def __init__(self, model64, decode, trail=DEFAULT_TRAIL):
-        super().__init__(model64, decode, engine="torch", trail=trail)
+    def __init__(self, model64, decode, trail=DEFAULT_TRAIL, stall=DEFAULT_STALL):
+        super().__init__(model64, decode, engine="torch", trail=trail, stall=stall)
         self.dirs = self.model.directions.numpy().astype(np.float32).astype(np.float64)
 
     @torch.inference_mode()
@@ -158,17 +158,22 @@ class Float64Direction(LearnedDirection):
         return self._by_mode(DirectionStep(direction, probs, infl), position_m)
 
 
-@pytest.mark.parametrize("name, steps", [("ffn", "80"), ("rnn_modes", "50"), ("ffn_trail", "60")])
-def test_float64_network_batch_reproduces_the_loop(episodes, name, steps):
+# a stall every 10 steps (5 m of progress is never made in 10): the blocks, per lane, matter
+EVERY_10 = StallConfig(window_steps=10, min_progress_m=5.0)
+
+
+@pytest.mark.parametrize("name, steps, stall", [("ffn", "80", None), ("rnn_modes", "50", None),
+                                                ("ffn_trail", "60", None), ("ffn_stall", "60", EVERY_10)])
+def test_float64_network_batch_reproduces_the_loop(episodes, name, steps, stall):
     """One torch forward of the batch (LSTM state and mode choice per episode) in float64 against the
     float64 batch-1 forward, episode by episode."""
     cfg = _cfg(name, ("loop.max_steps", steps))
-    proto = make_planner(name)
+    proto = make_planner(name, **({"stall": stall} if stall else {}))
     model64 = copy.deepcopy(proto.direction_source.model).double()
 
     def planner():
         src = proto.direction_source
-        return RmpPlanner(name, Float64Direction(model64, src.decode_cfg, src.trail_cfg),
+        return RmpPlanner(name, Float64Direction(model64, src.decode_cfg, src.trail_cfg, src.stall_cfg),
                           proto.obstacle_cfg, proto.goal_cfg, proto.rmp_cfg)
 
     loop = _loop(cfg, episodes, planner)

@@ -173,7 +173,8 @@ class NetworkDirections:
     """A ``LearnedDirection``'s network over the batch: one torch forward of (k, n) rays in ``dtype`` on
     ``device``, each episode's LSTM state (h, c) gathered and scattered by lane, and every row decoded
     as ``LearnedDirection`` decodes (``decode_topk_one``; mode selection: one ``ModeDecoder`` per
-    episode). Outputs ``lstm_influence`` (RNN), ``mode_count`` and ``mode_switch`` (modes). An
+    episode). Outputs ``lstm_influence`` (RNN), ``mode_count`` and ``mode_switch`` (modes), ``mode_stall``
+    (a stall config). An
     ensemble's (``LearnedDirection.members``) logits are the log of its networks' mean softmax, as
     ``planner.npnet.NumpyEnsemble``'s."""
 
@@ -186,8 +187,9 @@ class NetworkDirections:
         hid = self.model.cfg.lstm_hidden
         self.state = tuple(torch.zeros(1, lanes, hid, dtype=dtype, device=device) for _ in range(2)) \
             if self.model.cfg.recurrent else None
+        self.stall_on = source.stall_cfg.window_steps > 0
         self.modes = None if source.decode_cfg.mode == "topk" else \
-            [ModeDecoder(source.decode_cfg, self.dirs, source.trail_cfg) for _ in range(lanes)]
+            [ModeDecoder(source.decode_cfg, self.dirs, source.trail_cfg, source.stall_cfg) for _ in range(lanes)]
 
     @torch.inference_mode()
     def logits(self, lanes, rel_goal_m: np.ndarray, dist: np.ndarray):
@@ -209,14 +211,17 @@ class NetworkDirections:
     def __call__(self, lanes, pos, vel, dist, goal, time_s) -> tuple[np.ndarray, dict]:
         logits, infl = self.logits(lanes, goal - pos, dist)
         y, series = np.empty((len(lanes), 3)), {} if infl is None else {"lstm_influence": infl}
-        count, switch = np.empty(len(lanes)), np.empty(len(lanes))
+        count, switch, stall = np.empty(len(lanes)), np.empty(len(lanes)), np.empty(len(lanes))
         for j, lane in enumerate(lanes):
             y[j], probs = decode_topk_one(logits[j], self.dirs, self.k)
             if self.modes is not None:
                 choice = self.modes[lane].decode(probs, pos[j])
-                y[j], count[j], switch[j] = choice.direction, choice.n_modes, choice.switched
+                y[j], count[j], switch[j], stall[j] = choice.direction, choice.n_modes, choice.switched, \
+                    choice.stalled
         if self.modes is not None:
             series |= {"mode_count": count, "mode_switch": switch}
+            if self.stall_on:
+                series["mode_stall"] = stall
         return y, series
 
 

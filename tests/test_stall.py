@@ -1,0 +1,78 @@
+"""Mode selection re-opened at a stall (``planner.decoding.StallConfig``, the ``*_stall`` planners):
+hand-solved block counts, the rule that a blocked mode yields only to modes selection considers,
+and the decoder leaving a mode that makes no progress."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planner.decoding import (DEFAULT_STALL, STALL, TRAIL, DecodeConfig, ModeDecoder, StallConfig, block_counts,
+                              unblocked_score)
+
+COS45 = np.cos(np.radians(45.0))
+
+
+def test_block_counts_hold_near_where_they_were_recorded_and_along_their_direction():
+    modes = np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0]])
+    d30 = [np.cos(np.radians(30)), np.sin(np.radians(30)), 0]           # 30° from +x, 60° from +y
+    blocks = np.array([[0.5, 0, 0, 1, 0, 0],      # 0.5 m away, along +x
+                       [0, 0.9, 0, *d30],         # 0.9 m away: +x only (within 45°)
+                       [3.0, 0, 0, 0, 1, 0],      # 3 m away: counts for none
+                       [0, 0, 0, 0, -1, 0]])      # here, along -y: no mode within 45°
+    np.testing.assert_array_equal(block_counts(modes, blocks, np.zeros(3), 1.0, COS45), [2, 0, 0])
+    np.testing.assert_array_equal(block_counts(modes, blocks[:0], np.zeros(3), 1.0, COS45), [0, 0, 0])
+
+
+def test_a_blocked_mode_yields_only_to_modes_that_count():
+    score, mass = np.array([0.6, 0.3, 0.02]), np.array([0.6, 0.3, 0.1])
+    # the heaviest is blocked, the second is not: only the second keeps its score
+    np.testing.assert_array_equal(unblocked_score(score, mass, np.array([1.0, 0, 0]), 0.05), [0, 0.3, 0.02])
+    # both real modes blocked, the third below min_mode_mass is free: it does not take over
+    np.testing.assert_array_equal(unblocked_score(score, np.array([0.6, 0.38, 0.02]), np.array([1.0, 1, 0]),
+                                                  0.05), [0.6, 0.3, 0])
+    # every mode as blocked: the scores stand
+    np.testing.assert_array_equal(unblocked_score(score, mass, np.array([2.0, 2, 2]), 0.05), score)
+
+
+def _two_modes(heavier_x: float = 2.0):
+    """+x with ``heavier_x`` times the mass of -x (two directions each), within the switch margin 3."""
+    dirs = np.array([[1.0, 0, 0], [np.cos(0.1), np.sin(0.1), 0], [-1.0, 0, 0], [-np.cos(0.1), -np.sin(0.1), 0]])
+    p = np.array([heavier_x, heavier_x, 1.0, 1.0])
+    return dirs, p / p.sum()
+
+
+def test_a_stall_leaves_the_followed_mode_and_progress_does_not():
+    dirs, probs = _two_modes()
+    cfg = DecodeConfig(mode="modes", top_k=4)
+    stall = StallConfig(window_steps=5, min_progress_m=0.5, radius_m=1.0)
+    plain, stuck = ModeDecoder(cfg, dirs), ModeDecoder(cfg, dirs, stall=stall)
+    with pytest.raises(ValueError, match="position"):
+        stuck.decode(probs)
+    here = np.zeros(3)
+    chosen = [stuck.decode(probs, here) for _ in range(8)]
+    # calls 1-5 follow +x; the 6th closes a 5-call window without progress: -x from then on
+    assert [c.direction[0] > 0 for c in chosen] == [True] * 5 + [False] * 3
+    assert [c.stalled for c in chosen] == [False] * 5 + [True] + [False] * 2
+    assert plain.decode(probs, here).direction[0] > 0
+    stuck.reset()                                            # a new episode forgets the blocks
+    moving = [stuck.decode(probs, np.array([0.2 * i, 0, 0])) for i in range(12)]  # 1 m per 5 calls
+    assert all(c.direction[0] > 0 and not c.stalled for c in moving)
+
+
+def test_stall_config_checks_and_planner_identity():
+    from planner.registry import make_planner
+    from sim.config import resolve_config
+    for bad in ({"window_steps": -1}, {"window_steps": 2.5}, {"window_steps": True},
+                {"min_progress_m": float("nan")}, {"radius_m": -1.0}):
+        with pytest.raises(ValueError, match="StallConfig"):
+            StallConfig(**bad)
+    src = make_planner("ffn_ens_stall").direction_source
+    assert (src.stall_cfg, src.trail_cfg, src._modes.stall) == (STALL, TRAIL, STALL)
+    assert make_planner("ffn_ens_trail").direction_source.stall_cfg == DEFAULT_STALL
+
+    def ident(name, sets=()):
+        return resolve_config([("planner.name", name), *sets]).identity()["planner"]
+    assert "stall" not in ident("ffn_ens_trail")          # no stall: the recorded hashes stand
+    assert ident("ffn_stall")["stall"]["window_steps"] == STALL.window_steps
+    assert ident("ffn_stall", [("planner.stall.radius_m", "2")])["stall"]["radius_m"] == 2.0
