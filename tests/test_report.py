@@ -121,3 +121,35 @@ def test_compare_reports_slowest_query_and_each_planners_memory(tmp_path, scene_
     assert base[1] == "baseline" and base[7] == "0.3" and base[8] == "0.00 |"
     assert rrt[1] == "rrt_star" and rrt[7] == "1000.0" and rrt[8] == f"{esdf_mb:.2f} |"
     assert rrt[3].startswith("0.50 [")
+
+
+def test_table2_averages_length_and_times_over_the_episodes_every_planner_solved(tmp_path):
+    """Hand-counted: episodes 0 and 2 are the only ones all three planners solved; a reactive
+    planner's TTA is its query per step times its steps, a map-based one's its planning call."""
+    from sim.eval.table2 import table2
+
+    def flown(name, planner, outcomes, lengths, steps, q_mean, q_max):
+        path = _csv(tmp_path / name, planner, outcomes)
+        rows = list(csv.DictReader(path.open()))
+        for r, length, n in zip(rows, lengths, steps, strict=True):
+            r |= {"path_length_m": str(length), "steps": str(n), "query_ms_mean": str(q_mean),
+                  "query_ms_max": str(q_max)}
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, runner.COLUMNS)
+            w.writeheader()
+            w.writerows(rows)
+        return path
+
+    base = flown("b.csv", "baseline", "stst", [4.0, 9.0, 6.0, 9.0], [100, 9, 300, 9], 0.5, 2.0)
+    ffn = flown("f.csv", "ffn", "ssss", [5.0, 9.0, 7.0, 1.0], [200, 9, 200, 9], 2.0, 8.0)
+    rrt = flown("r.csv", "rrt_star", "ssst", [6.0, 9.0, 8.0, 9.0], [9, 9, 9, 9], 1.0,
+                300.0)
+    text = table2([base, ffn, rrt], lambda r: report.world_family(r["world"]), lambda p, r: 1.5)
+    cells = {line.split("|")[2].strip(): [c.strip() for c in line.strip("|").split("|")]
+             for line in text.splitlines() if line.startswith("| sphere_box:120")}
+    # baseline: success 2/4; length (4 + 6) / 2; TTA 0.5 ms x (100 + 300) / 2 steps; QT 0.5
+    assert cells["baseline"][3:8] == ["0.50 [0.75]", "5.00 [7.22]", "100 [169]", "0.5 [0.4]", "1.5 [0.1]"]
+    assert cells["ffn"][3:7] == ["1.00 [0.88]", "6.00 [7.13]", "400 [939]", "2.0 [2.8]"]
+    # the map-based planner answers once: TTA = QT = its slowest query (the plan)
+    assert cells["rrt_star"][2:7] == ["yes", "0.75 [0.98]", "7.00 [7.54]", "300 [100]", "300.0 [100.0]"]
+    assert "2 of 4 common episodes" in text

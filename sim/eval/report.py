@@ -15,6 +15,9 @@
   map-based planners (``rrt_star``, ``chomp``): success, length and time of successful runs, mean
   query per step, the slowest query (a map-based planner's planning step) and the memory each
   planner holds (its weights or its map, ``RmpPlanner.memory_bytes`` after a reset in the world).
+- ``table2 CSV... --out F.md``: the paper's Table II as the paper computes it (``sim.eval.table2``):
+  success over all runs; length, time to the full answer and query time over the episodes every
+  planner of the world solved; memory; the paper's value beside each.
 - ``direction CSV... --axis y --out F.md``: success split by the direction of travel, the sign of
   (goal - start) along one world axis. In a small scan the random protocol's pairs (>= 3 m apart, no
   line of sight) fall at the two ends of the room, so its episodes are mostly one route flown both
@@ -258,7 +261,7 @@ def direction(csvs: list[Path], axis: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.report", description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=("table", "compare", "paired", "direction", *SWEEPS))
+    ap.add_argument("kind", choices=("table", "compare", "table2", "paired", "direction", *SWEEPS))
     ap.add_argument("csv", nargs="+", type=Path)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--ref", default="baseline", help="reference planner of 'paired' and 'density'")
@@ -272,6 +275,10 @@ def main(argv: list[str] | None = None) -> int:
         a.out.write_text(table(a.csv))
     elif a.kind == "compare":
         a.out.write_text(compare(a.csv))
+    elif a.kind == "table2":
+        from sim.eval.table2 import table2
+
+        a.out.write_text(table2(a.csv, world_label, planner_memory_mb))
     elif a.kind == "paired":
         a.out.write_text(paired(a.csv, a.ref))
     elif a.kind == "direction":
