@@ -87,6 +87,15 @@ def test_noise_sweep_pairs_each_noise_level_with_the_noiseless_episodes(tmp_path
     assert len(lines) == 3 and lines[2].startswith("| sphere_box:120 (noise 0.3) | pointmass | ffn |")
 
 
+def test_noise_sweep_plots_a_planner_that_solves_every_episode(tmp_path):
+    """At a success rate of 1 the Wilson bound may sit an ulp below the rate; the plot must not
+    raise on that (sun3d at sigma 0.4 did: "'yerr' must not contain negative values")."""
+    runs = [_csv(tmp_path / f"f{s}.csv", "ffn", "s" * 100, noise=s) for s in ("0.0", "0.4")]
+    assert report.main(["noise", *map(str, runs), "--out", str(tmp_path / "n.png")]) == 0
+    assert "| ffn (sphere_box:120, pointmass) | 0.4 | 100 | 1.00 [0.96, 1.00] | 100 | +0 / −0 | 1 |" \
+        in (tmp_path / "n.md").read_text()
+
+
 def test_density_pairs_each_planner_with_the_reference_at_the_same_count(tmp_path):
     def runs(planner, outcomes):
         return [_csv(tmp_path / f"{planner}{n}.csv", planner, o, world=f"sphere_box:{n}")

@@ -18,7 +18,9 @@
 # RUNS=50 and PLANNERS="expert ffn_mix_trail baseline", then PLANNERS=ffn, then PLANNERS=ffn_trail
 # JOBS=1 (tenth session); eleventh session: RUNS=100 with PLANNERS="ffn_trail ffn baseline",
 # then PLANNERS=ffn_ens_trail, then PLANNERS=expert; and WORLDS=bundlefusion_apt0 / WORLDS=sun3d
-# with PLANNERS="ffn_ens_trail ffn_trail" at the default 1000 steps.
+# with PLANNERS="ffn_ens_trail ffn_trail" at the default 1000 steps. Twelfth session:
+# WORLDS=bundlefusion_apt0 PLANNERS=ffn_ens_stall, then WORLDS=fr079 STEPS=2000 PER_M=100 RUNS=100
+# PLANNERS=ffn_ens_stall, then WORLDS=sun3d PLANNERS=ffn_ens_stall.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 steps="${STEPS:-1000}"; tag=$([ "$steps" = 1000 ] && echo eval || echo "eval$steps")

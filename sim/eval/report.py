@@ -197,8 +197,9 @@ def sweep_plot(csvs: list[Path], out: Path, kind: str, ref: str = "baseline") ->
           "only here / only there | McNemar p |", "|---|---|---|---|---|---|---|"]
     for name, pts in series.items():
         rate = [q.summary["success_rate"] for q in pts]
-        lo = [q.summary["success_rate"] - q.summary["success_ci95"][0] for q in pts]
-        hi = [q.summary["success_ci95"][1] - q.summary["success_rate"] for q in pts]
+        # clipped at 0: at a rate of 1 (or 0) the Wilson bound can land an ulp inside the rate
+        lo = [max(0.0, q.summary["success_rate"] - q.summary["success_ci95"][0]) for q in pts]
+        hi = [max(0.0, q.summary["success_ci95"][1] - q.summary["success_rate"]) for q in pts]
         ax.errorbar([q.x for q in pts], rate, yerr=[lo, hi], marker="o", capsize=3, label=name)
         md += [_sweep_row(name, q, _partner(series, name, q, axis, ref)) for q in pts]
     ax.set_xlabel(axis.xlabel)
