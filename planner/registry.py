@@ -36,7 +36,12 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # the ffn, then the most development-split successes (71 of 90; ffn_mix_trail, 74, loses fr079).
 # Test split 0.75 / 0.72 / 0.79; fr079 0.99 (ffn 0.95, +4/-0; baseline 0.86, +13/-0);
 # bundlefusion_apt0 0.65 (ffn 0.61, +4/-0); sphere_box:120 0.96, planes:50 0.90 (ffn 0.89, 0.79).
-BEST_ORDER = ("ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn", "sffn", "baseline")
+# ffn_ens_stall (twelfth session; the same mixture, mode selection re-opened at 3 s stalls,
+# planner.decoding.StallConfig) is first by the same rule: 72 of 90 development-split successes;
+# test split 0.81 / 0.70 / 0.85 (ffn_ens_trail +15/-5 pooled, p 0.041); fr079 0.98 (baseline 0.86,
+# +12/-0); bundlefusion_apt0 0.70 (ffn 0.61, +9/-0, p 0.0039; baseline 0.57, +13/-0); sun3d 1.00;
+# sphere_box:120 0.97, planes:50 0.91 (ffn +8/-0 and +12/-0).
+BEST_ORDER = ("ffn_ens_stall", "ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn", "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 
 
