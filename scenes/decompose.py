@@ -28,15 +28,20 @@ from scenes.world import TriMesh
 
 @dataclass(frozen=True)
 class DecomposeConfig:
-    """Chunking and CoACD parameters (defaults tuned for ~4 cm room scans on 2 cores)."""
+    """Chunking and CoACD parameters. The concavity threshold and the remeshing resolution are set so
+    that the hulls keep to the mesh the rays see (issue 14's phantom contacts; the sweep that chose
+    them: ``results/fidelity/coacd_sweep.py``); the search parameters keep a 2 m cell to seconds."""
 
     chunk_m: float = 2.0               # cell edge; CoACD time grows with the parts per cell
     min_chunk_faces: int = 30          # cells with fewer faces are skipped
     max_chunk_faces: int = 2000        # cells are decimated to this (CoACD remeshes them anyway)
-    threshold: float = 0.12            # concavity, in CoACD's normalised cell units (default 0.05)
+    threshold: float = 0.05            # concavity, in CoACD's normalised cell units (CoACD's default;
+    #                                    0.12 until the twelfth session: 7.9 % of sun3d's hull volume
+    #                                    over-filled free space, results/fidelity/README.md)
     max_convex_hull: int = -1          # per cell; > 0 turns on hull merging (slow: ~2x time)
     preprocess_mode: str = "on"        # scans are open surfaces: always remesh to a manifold
-    preprocess_resolution: int = 20    # CoACD default 50; 20 -> ~10 cm voxels on a 2 m cell
+    preprocess_resolution: int = 40    # CoACD default 50; 40 -> ~5 cm voxels on a 2 m cell (20 until
+    #                                    the twelfth session: 10 cm voxels swell the remeshed surface)
     resolution: int = 300              # surface samples for concavity (CoACD default 2000)
     mcts_iterations: int = 10          # CoACD default 150 (fewer than ~10 gives worse cuts, more parts)
     mcts_nodes: int = 5                # CoACD default 20

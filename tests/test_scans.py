@@ -292,7 +292,7 @@ def test_synthetic_coacd_hulls_cover_surface(synthetic):
     _, _, world = synthetic
     cfg = DecomposeConfig(chunk_m=2.5)
     hulls = convex_decompose(world.meshes[0], cfg, progress=False)
-    assert 4 <= len(hulls) < 400
+    assert 4 <= len(hulls) < 1000   # 667 at the twelfth session's tighter defaults (137 before)
     for h in hulls:
         assert len(h.vertices_m) >= 4 and ConvexHull(h.vertices_m).volume > 0
     rng = np.random.default_rng(0)
