@@ -284,7 +284,7 @@ class ModeDecoder:
     def _stalled(self, p: np.ndarray) -> bool:
         """Whether the net travel over the last ``window_steps`` calls, ``p`` included, is below
         ``min_progress_m`` with no stall in that window (then a stall is counted here)."""
-        self._track.append(p)
+        self._track.append(p.copy())      # a copy: a caller may reuse its position array
         self._since_stall += 1
         if self._since_stall < self.stall.window_steps or len(self._track) < self._track.maxlen:
             return False

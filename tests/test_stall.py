@@ -76,3 +76,15 @@ def test_stall_config_checks_and_planner_identity():
     assert "stall" not in ident("ffn_ens_trail")          # no stall: the recorded hashes stand
     assert ident("ffn_stall")["stall"]["window_steps"] == STALL.window_steps
     assert ident("ffn_stall", [("planner.stall.radius_m", "2")])["stall"]["radius_m"] == 2.0
+
+
+def test_a_position_array_reused_by_the_caller_is_not_a_stall():
+    """The decoder keeps its own copy of each position: a caller that moves one array in place
+    (1 m per 5 calls) is making progress, not stalling."""
+    dirs, probs = _two_modes()
+    stuck = ModeDecoder(DecodeConfig(mode="modes", top_k=4), dirs,
+                        stall=StallConfig(window_steps=5, min_progress_m=0.5))
+    pos = np.zeros(3)
+    for _ in range(12):
+        pos += [0.2, 0.0, 0.0]
+        assert not stuck.decode(probs, pos).stalled
