@@ -27,6 +27,7 @@ from planner.raymemory import DEFAULT_MEMORY, RayMemoryConfig
 from planner.reactive import RmpPlanner
 from planner.registry import register
 from planner.rmp import DEFAULT_RMP, RmpConfig
+from planner.sweep import DEFAULT_BODY, BodyConfig
 
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 
@@ -77,7 +78,8 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
                     obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
                     rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
                     engine: str = "numpy", memory: RayMemoryConfig = DEFAULT_MEMORY,
-                    trail: TrailConfig = DEFAULT_TRAIL, stall: StallConfig = DEFAULT_STALL) -> RmpPlanner:
+                    trail: TrailConfig = DEFAULT_TRAIL, stall: StallConfig = DEFAULT_STALL,
+                    body: BodyConfig = DEFAULT_BODY) -> RmpPlanner:
     """Planner ``name`` from ``checkpoint`` (default: the shipped weights); raises CheckpointError.
 
     Batch-1 inference gains nothing from intra-op threads and loses much to oversubscription when
@@ -87,7 +89,8 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
     ``"int8"`` (int8 weights, the ``<name>_int8`` planners) or ``"torch"``. ``decode`` turns the
     network's distribution into the direction (``planner.decoding``: rmp_dl's top-50 mean by default);
     ``trail`` discounts mode selection's modes by the vehicle's own breadcrumbs and ``stall``
-    re-opens the selection where the followed mode makes no progress (``planner.decoding``).
+    re-opens the selection where the followed mode makes no progress (``planner.decoding``);
+    ``body`` is the sphere the obstacle policies keep clear (``planner.sweep``).
     ``arch`` is the network type when ``name`` names other weights of it (``NAMED_WEIGHTS``).
     """
     if threads is not None:
@@ -95,7 +98,7 @@ def learned_planner(name: str, checkpoint: str | os.PathLike | None = None,
     model, _ = load_model(checkpoint or weights_path(name), expect_arch=arch or name)
     return RmpPlanner(planner_label(name, engine, decode, trail, stall),
                       LearnedDirection(model, decode, engine, memory, trail, stall=stall),
-                      obstacle=obstacle, goal=goal, rmp=rmp, memory=memory)
+                      obstacle=obstacle, goal=goal, rmp=rmp, memory=memory, body=body)
 
 
 def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE, arch: str | None = None,
@@ -112,7 +115,8 @@ def ensemble_planner(names: tuple[str, ...], decode: DecodeConfig = DEFAULT_DECO
                      obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
                      rmp: RmpConfig = DEFAULT_RMP, threads: int | None = 1,
                      memory: RayMemoryConfig = DEFAULT_MEMORY, trail: TrailConfig = DEFAULT_TRAIL,
-                     label: str = "ffn_ens", stall: StallConfig = DEFAULT_STALL) -> RmpPlanner:
+                     label: str = "ffn_ens", stall: StallConfig = DEFAULT_STALL,
+                     body: BodyConfig = DEFAULT_BODY) -> RmpPlanner:
     """The RMP planner whose goal direction is decoded from the equal mixture of the shipped FFN
     weights ``names`` (``planner.npnet.NumpyEnsemble``); raises CheckpointError."""
     if threads is not None:
@@ -120,7 +124,7 @@ def ensemble_planner(names: tuple[str, ...], decode: DecodeConfig = DEFAULT_DECO
     models = [load_model(weights_path(n), expect_arch="ffn")[0] for n in names]
     source = LearnedDirection(models[0], decode, "numpy", memory, trail, members=tuple(models[1:]), stall=stall)
     return RmpPlanner(planner_label(label, "numpy", decode, trail, stall), source,
-                      obstacle=obstacle, goal=goal, rmp=rmp, memory=memory)
+                      obstacle=obstacle, goal=goal, rmp=rmp, memory=memory, body=body)
 
 
 # The ensembles: name -> the shipped FFN weights they mix in equal parts. ``ffn_ens`` mixes the

@@ -18,6 +18,7 @@ from numba import njit
 
 from planner.base import Observation, PlanOutput, VectorOutput
 from planner.rmp import soft_norm_h
+from planner.sweep import swept_sphere_ranges
 
 if TYPE_CHECKING:
     from scenes.fields import GeodesicField
@@ -197,10 +198,15 @@ def _ray_terms(index: np.ndarray, r: np.ndarray, k: np.ndarray, c: np.ndarray, w
 
 
 def obstacle_policy_of(obs: Observation, cfg: ObstacleConfig = DEFAULT_OBSTACLE,
-                       per_ray: bool = False) -> ObstacleRmp:
-    """``raycast_obstacle_policy`` on an ``Observation``."""
-    return raycast_obstacle_policy(obs.ray_dirs, obs.ray_distance_m, obs.velocity_mps, cfg,
-                                   obs.max_range_m, per_ray)
+                       per_ray: bool = False, body_radius_m: float = 0.0) -> ObstacleRmp:
+    """``raycast_obstacle_policy`` on an ``Observation``; with ``body_radius_m`` > 0 on the ranges
+    a sphere of that radius can travel (``planner.sweep.swept_sphere_ranges``)."""
+    dist = obs.ray_distance_m
+    if body_radius_m > 0:
+        check_rays(obs.ray_dirs, dist)
+        dist = swept_sphere_ranges(obs.ray_dirs, dist, body_radius_m, obs.max_range_m,
+                                   min(cfg.radius_m, obs.max_range_m))
+    return raycast_obstacle_policy(obs.ray_dirs, dist, obs.velocity_mps, cfg, obs.max_range_m, per_ray)
 
 
 # ---------------------------------------------------------------- goal policy

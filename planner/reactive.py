@@ -33,6 +33,7 @@ from planner.policies import (
 from planner.raymemory import DEFAULT_MEMORY, RayMemory, RayMemoryConfig
 from planner.registry import register
 from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
+from planner.sweep import DEFAULT_BODY, BodyConfig
 from scenes.constants import N_RAYS
 from scenes.halton import halton_directions
 
@@ -60,8 +61,10 @@ class RmpPlanner:
 
     def __init__(self, name: str, direction_source: DirectionSource,
                  obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
-                 rmp: RmpConfig = DEFAULT_RMP, memory: RayMemoryConfig = DEFAULT_MEMORY) -> None:
+                 rmp: RmpConfig = DEFAULT_RMP, memory: RayMemoryConfig = DEFAULT_MEMORY,
+                 body: BodyConfig = DEFAULT_BODY) -> None:
         self.name = name
+        self.body_cfg = body  # the sphere the obstacle policies keep clear (planner.sweep)
         # with memory.for_obstacles the whole planner reads the binned full-sphere view
         self.view = RayMemory(halton_directions(N_RAYS), memory) if memory.for_obstacles else None
         self.direction_source = direction_source
@@ -105,7 +108,7 @@ class RmpPlanner:
             raise RuntimeError(f"{self.name}: call reset() before step()")
         if self.view is not None:
             obs = self.view.view(obs)
-        ob = obstacle_policy_of(obs, self.obstacle_cfg)
+        ob = obstacle_policy_of(obs, self.obstacle_cfg, body_radius_m=self.body_cfg.radius_m)
         y, outputs = self.direction_source.direction(obs, self._goal_m)
         f_goal, A_goal = goal_policy(obs.position_m, obs.velocity_mps, self._goal_m, self.goal_cfg, y)
         accel_obs, accel = self._resolve(ob.Af, ob.A, f_goal, A_goal)
@@ -128,10 +131,12 @@ class RmpPlanner:
 
 @register("baseline")
 def baseline_planner(obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
-                     rmp: RmpConfig = DEFAULT_RMP, memory: RayMemoryConfig = DEFAULT_MEMORY) -> RmpPlanner:
+                     rmp: RmpConfig = DEFAULT_RMP, memory: RayMemoryConfig = DEFAULT_MEMORY,
+                     body: BodyConfig = DEFAULT_BODY) -> RmpPlanner:
     """Pantic et al. 2023: raycasting avoidance + straight-line goal attractor (``memory``: the
-    fidelity study's binned view of other sensors, ``planner.raymemory``)."""
-    return RmpPlanner("baseline", StraightLineDirection(), obstacle, goal, rmp, memory)
+    fidelity study's binned view of other sensors, ``planner.raymemory``; ``body``: the sphere the
+    obstacle policies keep clear, ``planner.sweep``)."""
+    return RmpPlanner("baseline", StraightLineDirection(), obstacle, goal, rmp, memory, body)
 
 
 @register("expert")

@@ -33,6 +33,7 @@ from planner.policies import GoalConfig, ObstacleConfig
 from planner.raymemory import DEFAULT_MEMORY, RayMemoryConfig
 from planner.registry import best_available_planner, planner_identity, planner_parameters, takes_weights
 from planner.rmp import RmpConfig
+from planner.sweep import DEFAULT_BODY, BodyConfig
 from scenes.fields import DEFAULT_FIELD, FieldConfig
 from scenes.sampling import DEFAULT_SAMPLING, PROTOCOLS, SamplingConfig
 from sim.configtree import (
@@ -48,7 +49,7 @@ from sim.loop import EpisodeConfig
 from sim.sensing.rays import SensorConfig
 from sim.vehicles import VEHICLE_CONFIGS, PointMassConfig, QuadrotorConfig
 
-PLANNER_SECTIONS = ("obstacle", "goal", "rmp", "decode", "map_plan", "memory", "trail", "stall")
+PLANNER_SECTIONS = ("obstacle", "goal", "rmp", "decode", "map_plan", "memory", "trail", "stall", "body")
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,7 @@ class PlannerConfig:
     memory: RayMemoryConfig | None = later(None, neutral=DEFAULT_MEMORY)  # learned planners' input
     trail: TrailConfig | None = later(None, neutral=DEFAULT_TRAIL)  # mode selection's breadcrumbs
     stall: StallConfig | None = later(None, neutral=DEFAULT_STALL)  # mode selection at stalls
+    body: BodyConfig | None = later(None, neutral=DEFAULT_BODY)  # the sphere obstacle policies keep clear
 
     def sections(self) -> dict:
         """The factory keyword arguments this config sets (its non-None sections)."""

@@ -31,7 +31,7 @@ from scenes.fields import GeodesicField
 from scenes.scene import Scene
 from sim.configtree import later
 from sim.sensing.rays import RaySensor, Reading
-from sim.vehicles.base import Vehicle, VehicleState
+from sim.vehicles.base import Vehicle, VehicleState, trapezoid_step
 
 if TYPE_CHECKING:
     from sim.logs.writer import EpisodeLogger
@@ -68,6 +68,7 @@ class EpisodeConfig:
     latency_steps: int = later(0)         # planner periods from sensing to command; issue 14: 1 (40 ms)
     state_noise: StateNoiseConfig = later(default_factory=StateNoiseConfig)
     heading_rate_max_radps: float = later(0.0)  # turning sensor's yaw-rate cap; 0 = none (PX4: 45 deg/s)
+    predict_latency: bool = later(False)  # plan from the state the pending commands lead to (Smith predictor)
 
     def __post_init__(self) -> None:
         if self.sensor_rate_hz < 0 or self.latency_steps < 0 or self.heading_rate_max_radps < 0:
@@ -128,16 +129,30 @@ class Senses:
         self.state_rng = rng.spawn(1)[0] if noisy else None
         self.frame: tuple[int, Reading, np.ndarray] | None = None  # (frame index, reading, origin estimate)
         self.pending = collections.deque(np.zeros(3) for _ in range(cfg.latency_steps))
+        self.applied = np.zeros(3)  # the command acting this period (the vehicle's trapezoid's a0)
 
     def estimate(self, vehicle: Vehicle, state: VehicleState) -> tuple[np.ndarray, np.ndarray]:
         """The planner's position (3,) m and velocity (3,) m/s: ``vehicle.planner_state`` given the
         body's state as the estimator measures it (the true state plus noise)."""
         if self.state_rng is None:
-            return vehicle.planner_state(state)
+            return self.predict(*vehicle.planner_state(state))
         n = self.cfg.state_noise
         measured = (state.position_m + n.position_std_m * self.state_rng.standard_normal(3),
                     state.velocity_mps + n.velocity_std_mps * self.state_rng.standard_normal(3))
-        return vehicle.planner_state(state, measured)
+        return self.predict(*vehicle.planner_state(state, measured))
+
+    def predict(self, position_m: np.ndarray, velocity_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """With ``cfg.predict_latency``: the planner's state (3,), (3,) carried through the commands
+        still in flight, each period a trapezoid as the vehicles integrate it, i.e. the state when
+        the next command starts to act (a Smith predictor; the autopilot knows its own delay). Off,
+        or without latency: the state unchanged."""
+        if not (self.cfg.predict_latency and self.pending):
+            return position_m, velocity_mps
+        x, v, a0 = np.asarray(position_m, float), np.asarray(velocity_mps, float), self.applied
+        for a1 in self.pending:
+            x, v = trapezoid_step(x, v, a0, a1, self.dt_s)
+            a0 = a1
+        return x, v
 
     def _turn(self, velocity_mps: np.ndarray) -> None:
         """Turn the heading toward the horizontal velocity, at most ``heading_rate_max_radps``."""
@@ -171,7 +186,8 @@ class Senses:
         if not self.pending:
             return accel_mps2
         self.pending.append(np.asarray(accel_mps2, float))
-        return self.pending.popleft()
+        self.applied = self.pending.popleft()
+        return self.applied
 
 
 def _log_step(logger: EpisodeLogger, k: int, cfg: EpisodeConfig, obs: Observation, ray_origin_m, plan,

@@ -129,6 +129,8 @@ def _loop(cfg, episodes, planner_of=None):
     ("baseline", 4, "280", (("planner.obstacle.eta_rep", "0"), ("planner.obstacle.eta_damp", "0")),
      {"collision"}),
     ("expert", 2, "230", (), {"success", "timeout"}),   # one geodesic direction source per episode
+    ("baseline", 4, "280", (("planner.body.radius_m", "0.1"), ("vehicle.params.robot_radius_m", "0.1")),
+     {"success", "timeout"}),                           # swept-sphere ranges per lane (planner.sweep)
 ])
 def test_batch_reproduces_the_loop(episodes, planner, lanes, steps, extra, outcomes):
     cfg = _cfg(planner, ("loop.max_steps", steps), *extra)

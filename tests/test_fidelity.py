@@ -149,6 +149,31 @@ def test_latency_delays_the_command_by_whole_periods(empty):
     assert np.allclose(late.positions_m[1:, 0], xs) and not np.allclose(now.positions_m[1:, 0], xs)
 
 
+@pytest.mark.parametrize("latency", [1, 2])
+def test_latency_prediction_plans_from_the_state_the_commands_lead_to(empty, latency):
+    """A Smith predictor is exact on the point mass: with ``predict_latency`` the planner at step k
+    sees the state the vehicle has at step k + latency, when its command starts to act."""
+    cfg = EpisodeConfig(max_steps=12, latency_steps=latency, predict_latency=True)
+    planner, result = _fly_recorder(empty, cfg)
+    seen = np.array([o.position_m for o in planner.obs])
+    np.testing.assert_allclose(seen[:-latency], result.positions_m[latency:-1], rtol=0, atol=1e-12)
+    plain, plain_result = _fly_recorder(empty, EpisodeConfig(max_steps=12, latency_steps=latency))
+    assert np.array_equal([o.position_m for o in plain.obs], plain_result.positions_m[:-1])
+    assert not np.allclose(seen[:-latency], plain_result.positions_m[:-1 - latency])
+
+
+def test_thrust_envelope_hand_solved():
+    """Inside the envelope a command passes; beyond it the specific thrust a + g e3 is held to the
+    controller's lift floor and tilt cap and the rotors' thrust (X2: 4 x (13 - 1) N / 1.325 kg)."""
+    quad = Quadrotor(load_scene(EMPTY), QuadrotorConfig())
+    g, f_max = 9.81, 4 * 12.0 / 1.325
+    np.testing.assert_allclose(quad.envelope(np.array([1.0, -2.0, 3.0])), [1.0, -2.0, 3.0])
+    np.testing.assert_allclose(quad.envelope(np.array([0.0, 0.0, -20.0])), [0, 0, 0.1 * g - g])
+    h = g * math.tan(1.2217)                       # 70 deg cap at hover lift: |f| = 28.7 < f_max
+    np.testing.assert_allclose(quad.envelope(np.array([100.0, 0.0, 0.0])), [h, 0, 0], rtol=1e-12)
+    np.testing.assert_allclose(quad.envelope(np.array([0.0, 0.0, 100.0])), [0, 0, f_max - g], rtol=1e-12)
+
+
 def test_state_noise_reaches_the_point_mass_planner_only_as_configured(empty):
     cfg = EpisodeConfig(max_steps=20, state_noise=StateNoiseConfig(0.05, 0.05))
     planner, result = _fly_recorder(empty, cfg, rng=np.random.default_rng(1))

@@ -56,6 +56,7 @@ from planner.decoding import ModeDecoder
 from planner.networks import LearnedDirection
 from planner.npnet import decode_topk_one
 from planner.policies import GoalConfig, ObstacleConfig, StraightLineDirection, check_rays
+from planner.sweep import swept_sphere_ranges
 from planner.reactive import RmpPlanner
 from planner.rmp import soft_norm_h
 from sim.config import RunConfig
@@ -116,6 +117,18 @@ def obstacle_batch(dirs: np.ndarray, dist_m: np.ndarray, vel_mps: np.ndarray, cf
         terms[i] *= r[b]
     s = np.cumsum(terms, axis=-1, out=terms)[..., -1].T + 0.0           # (B, 9), in ray order
     return s[:, :3].copy(), s[:, [3, 4, 5, 4, 6, 7, 5, 7, 8]].reshape(-1, 3, 3)
+
+
+def swept_batch(dirs: np.ndarray, dist_m: np.ndarray, radius_m: float, cfg: ObstacleConfig,
+                max_range_m: float) -> np.ndarray:
+    """The ranges (B, N) m the obstacle policies read: ``dist_m`` for the paper's point robot, each
+    row's swept-sphere ranges (``planner.sweep``) for a body of ``radius_m`` > 0."""
+    if radius_m <= 0:
+        return dist_m
+    for row in np.flatnonzero(~(dist_m >= 0).all(axis=1)):
+        check_rays(dirs, dist_m[row])
+    cutoff = min(cfg.radius_m, max_range_m)
+    return np.stack([swept_sphere_ranges(dirs, d, radius_m, max_range_m, cutoff) for d in dist_m])
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
@@ -364,7 +377,9 @@ class Lockstep:
         x, v, goal, p = self.x[lanes], self.v[lanes], self.goal[lanes], self.planner
         if not (np.isfinite(x).all() and np.isfinite(v).all()):
             raise ValueError("Observation: the batch's position or velocity is not finite")
-        Af, A = obstacle_batch(self.dirs, dist, v, p.obstacle_cfg, self.cfg.sensor.max_range_m)
+        Af, A = obstacle_batch(self.dirs, swept_batch(self.dirs, dist, p.body_cfg.radius_m, p.obstacle_cfg,
+                                                      self.cfg.sensor.max_range_m),
+                               v, p.obstacle_cfg, self.cfg.sensor.max_range_m)
         y, series = self.directions(lanes, x, v, dist, goal, self.t[lanes])
         for name, values in series.items():
             for lane, value in zip(lanes, values, strict=True):

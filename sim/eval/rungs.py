@@ -23,7 +23,8 @@ Values and their sources:
 
 Levers (issue 14 section 3) are rungs too, each on top of the full-realism rung: the body radius
 in the obstacle policies (rays read clearance, ``sensor.robot_radius_m``: the 0.1 m body, or a
-0.2 m margin that also covers tracking error), and the learned planners'
+0.2 m margin that also covers tracking error; or, ``+body``, the obstacle policies alone read the
+ranges the body's sphere can travel, ``planner.sweep``, while a network reads the sensor's), and the learned planners'
 ray memory (``planner.raymemory``), for the network's input only or, ``for_obstacles``, as the
 view every policy of the planner reads (the baseline included). An override of a planner section
 applies only to planners that have that section (``planner.registry.planner_parameters``).
@@ -88,11 +89,21 @@ SENSING = [
     Rung("rate_10hz", "sensing", "frames at 10 Hz (planner 25 Hz)", (("loop.sensor_rate_hz", 10.0),)),
 ]
 MEMORY = (("planner.memory.horizon_s", 1.0),)
+BODY = (("planner.body.radius_m", 0.1),)  # the quadrotor's collision sphere (planner.sweep)
+PREDICT = (("loop.predict_latency", True),)  # latency compensation (sim.loop.Senses.predict)
 LEVERS = [
     Rung("full+radius", "lever", "full realism, rays read clearance to the 0.1 m body",
          FULL + (("sensor.robot_radius_m", 0.1),)),
     Rung("full+margin", "lever", "full realism, rays read clearance to a 0.2 m margin",
          FULL + (("sensor.robot_radius_m", 0.2),)),
+    Rung("radius+body", "lever", "point mass, 0.1 m body; obstacle policies on its swept-sphere ranges",
+         DYNAMICS[1].overrides + BODY),
+    Rung("full+body", "lever", "full realism; obstacle policies on the 0.1 m body's swept-sphere ranges",
+         FULL + BODY),
+    Rung("full+body+envelope", "lever", "as +body, the reference flies the command held to the thrust envelope",
+         FULL + BODY + (("vehicle.params.accel_envelope", True),)),
+    Rung("full+body+predict", "lever", "as +body, the planner plans from the state its pending command leads to",
+         FULL + BODY + PREDICT),
     Rung("depth_camera+memory", "lever", "depth camera with a 1 s ray memory (learned planners)",
          CAMERA + MEMORY),
     Rung("depth_camera+view", "lever", "depth camera, every policy on the binned 1 s memory",

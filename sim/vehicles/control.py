@@ -79,6 +79,22 @@ def limit_tilt(force_n: np.ndarray, min_lift_n: float, max_tilt_rad: float) -> n
     return np.array([force_n[0] * scale, force_n[1] * scale, fz])
 
 
+def thrust_envelope(accel_mps2: np.ndarray, gravity_mps2: float, max_specific_thrust_mps2: float,
+                    min_lift_g: float, max_tilt_rad: float) -> np.ndarray:
+    """The commanded acceleration (3,) m/s^2 (world, z up) moved into what the airframe can fly.
+
+    The specific thrust ``f = a + g e3`` the command needs is held to the controller's own limits
+    (``limit_tilt``: vertical part >= ``min_lift_g`` g, tilt <= ``max_tilt_rad``) and to the rotors'
+    ``max_specific_thrust_mps2`` (scaled along its direction); returns ``f - g e3``. Inside the
+    envelope the command passes unchanged.
+    """
+    f = limit_tilt(np.asarray(accel_mps2, float) + gravity_mps2 * E3, min_lift_g * gravity_mps2, max_tilt_rad)
+    norm = _norm(f)
+    if norm > max_specific_thrust_mps2:
+        f = f * (max_specific_thrust_mps2 / norm)
+    return f - gravity_mps2 * E3
+
+
 def desired_attitude(force_n: np.ndarray, yaw_rad: float = 0.0) -> np.ndarray:
     """``R_d`` (3, 3) whose body z is along ``force_n`` (3,), heading ``yaw_rad`` (Lee, eq. 12).
 

@@ -46,7 +46,7 @@ from sim.vehicles.base import (
     vehicle_contact_point,
     vehicle_in_contact,
 )
-from sim.vehicles.control import ControllerGains, allocation_matrix, geometric_control, mix
+from sim.vehicles.control import ControllerGains, allocation_matrix, geometric_control, mix, thrust_envelope
 
 BODY_NAME = "mav"
 _LEVEL_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
@@ -70,6 +70,7 @@ class QuadrotorConfig:
     wind: WindConfig = later(default_factory=WindConfig)
     plan_from: str = later("reference")     # reference (the tracked trajectory) | state (the body's)
     state_blend_tau_s: float = later(0.5)   # plan_from state: time constant of the pull to the estimate
+    accel_envelope: bool = later(False)     # the reference flies the command held to the thrust envelope
     gravity_mps2: float = 9.81         # MuJoCo default |gravity|
     yaw_rad: float = 0.0               # heading held by the controller
     gains: ControllerGains = field(default_factory=ControllerGains)
@@ -197,6 +198,13 @@ class Quadrotor:
         self.first_contact_m = vehicle_contact_point(self.data, self._geoms)  # the first touch, or None
         return self._state(self.first_contact_m is not None)
 
+    def envelope(self, accel_mps2: np.ndarray) -> np.ndarray:
+        """``accel_mps2`` (3,) held to the airframe's envelope (``control.thrust_envelope``): the
+        rotors' thrust less the moment headroom the mixer keeps, the controller's tilt and lift."""
+        c = self.cfg
+        f_max = len(c.rotor_xy_m) * (c.thrust_max_n - c.rotor_idle_n) / c.mass_kg
+        return thrust_envelope(accel_mps2, c.gravity_mps2, f_max, c.gains.min_lift_g, c.gains.max_tilt_rad)
+
     # -- one planner period --------------------------------------------------------------------
     def _control(self, x_ref: np.ndarray, v_ref: np.ndarray, a_ff: np.ndarray) -> np.ndarray:
         """Rotor thrust commands (4,) N for the current MuJoCo state and the reference."""
@@ -214,6 +222,8 @@ class Quadrotor:
         integration) -> ``mj_step1`` (new poses and contacts), so ``data`` always matches the state.
         """
         a1 = as_command(accel_mps2)
+        if self.cfg.accel_envelope:
+            a1 = self.envelope(a1)
         a_mean = 0.5 * (self._a_prev + a1)
         x0, v0, h = self._x_ref, self._v_ref, self.cfg.physics_dt_s
         collided = False

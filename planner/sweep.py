@@ -1,0 +1,102 @@
+"""Configuration-space ranges: how far a spherical body can move along each ray (issue 14).
+
+The paper's obstacle policies act on a point robot: ray ``i`` reads the distance ``d_i`` to the
+first surface along its direction. A body of radius ``R`` needs the distance its *centre* can
+travel along ``r_i`` before the sphere touches anything, i.e. the ray cast against the obstacles
+inflated by ``R`` (their Minkowski sum with the sphere). Subtracting ``R`` from every range
+(``sensor.robot_radius_m``) is that distance only for a ray that meets a surface head-on: along a
+wall at perpendicular clearance ``delta``, an oblique ray at angle ``theta`` to the normal reads
+``(delta + R)/cos(theta) - R`` instead of ``delta/cos(theta)``. As the body nears the wall only the
+few head-on rays read ~0, and the hemisphere of rays that makes the RMP obstacle term a barrier
+for the point robot never does: the goal policy then creeps the body into the wall (the fidelity
+study's collisions on sphere_box:120 at 0.1 m/s with zero commanded acceleration).
+
+Here the inflated obstacle is built from what the sensor returned: every hit is a point
+``P_j = d_j r_j`` (relative to the sensor, world frame), and ray ``i`` reads the first ``t >= 0``
+at which the sphere centred at ``t r_i`` touches any ``P_j``:
+
+    s = P_j . r_i,  p^2 = |P_j|^2 - s^2;   if s > 0 and p < R:  t_ij = max(s - sqrt(R^2 - p^2), 0)
+    t_i = min(d_i, min_j t_ij)
+
+(ray ``i``'s own hit gives ``d_i - R``). A miss (``d >= max_range_m``) is no point. Points farther
+than ``cutoff_m + 2R`` give ``t >= cutoff_m`` (``sqrt((c + 2R)^2 - R^2) - R >= c``) and are skipped,
+so every range below ``cutoff_m``, all the obstacle policy reads, is exact for the sampled points.
+Between the samples of a distant surface (ray spacing ~ 6 deg, 0.25 m at 2.4 m) the sphere may
+fit through a gap that is not there; near the body the samples are dense.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+
+@dataclass(frozen=True)
+class BodyConfig:
+    """The body the obstacle policies keep clear: a sphere of ``radius_m`` about the sensor.
+
+    0 is the paper's point robot (the ranges pass unchanged). The fidelity study's quadrotor is a
+    0.1 m sphere (``sim.vehicles.quadrotor.QuadrotorConfig.robot_radius_m``). Only the obstacle
+    policies read the swept ranges; a network's input stays the sensor's ranges it was trained on.
+    """
+
+    radius_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.radius_m) and self.radius_m >= 0):
+            raise ValueError(f"BodyConfig.radius_m must be finite and >= 0, got {self.radius_m}")
+
+
+DEFAULT_BODY = BodyConfig()
+
+
+@njit(cache=True)
+def _near_points(ray_dirs, ray_distance_m, max_range_m, reach_m):  # pragma: no cover - compiled
+    """Hit points (K, 3) m relative to the sensor, with |P| < ``reach_m`` and a hit (d < range)."""
+    n = len(ray_distance_m)
+    pts, k = np.empty((n, 3)), 0
+    for j in range(n):
+        d = ray_distance_m[j]
+        if d < max_range_m and d < reach_m:
+            pts[k, 0], pts[k, 1], pts[k, 2] = d * ray_dirs[j, 0], d * ray_dirs[j, 1], d * ray_dirs[j, 2]
+            k += 1
+    return pts[:k]
+
+
+@njit(cache=True)
+def _sweep(ray_dirs, ray_distance_m, pts, radius_m):  # pragma: no cover - compiled
+    n, r2 = len(ray_distance_m), radius_m * radius_m
+    out = ray_distance_m.copy()
+    norms2 = (pts * pts).sum(axis=1)
+    for i in range(n):
+        u0, u1, u2, best = ray_dirs[i, 0], ray_dirs[i, 1], ray_dirs[i, 2], out[i]
+        for j in range(len(pts)):
+            s = pts[j, 0] * u0 + pts[j, 1] * u1 + pts[j, 2] * u2
+            if s <= 0.0:
+                continue
+            gap2 = r2 - (norms2[j] - s * s)
+            if gap2 > 0.0:
+                t = max(s - np.sqrt(gap2), 0.0)
+                if t < best:
+                    best = t
+        out[i] = best
+    return out
+
+
+def swept_sphere_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, radius_m: float,
+                        max_range_m: float = np.inf, cutoff_m: float = np.inf) -> np.ndarray:
+    """Configuration-space ranges (N,) m of a sphere of ``radius_m`` (module doc).
+
+    ray_dirs (N, 3) unit directions (world frame); ray_distance_m (N,) ranges, a miss reads
+    ``max_range_m`` or inf; ``cutoff_m``: ranges at or beyond it need not be exact (the obstacle
+    policy's radius ``r``), only >= ``cutoff_m``. ``radius_m`` 0 returns the ranges unchanged.
+    """
+    dist = np.ascontiguousarray(ray_distance_m, dtype=np.float64)
+    if radius_m <= 0:
+        return dist
+    dirs = np.ascontiguousarray(ray_dirs, dtype=np.float64)
+    reach = cutoff_m + 2.0 * radius_m if np.isfinite(cutoff_m) else np.inf
+    pts = _near_points(dirs, dist, float(max_range_m), float(reach))
+    return _sweep(dirs, dist, pts, float(radius_m))

@@ -1,0 +1,116 @@
+"""Swept-sphere ranges (planner.sweep) against hand-solved and analytic geometry, and the planner
+sections that use them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from planner.base import Observation
+from planner.policies import obstacle_policy_of, raycast_obstacle_policy
+from planner.registry import make_planner
+from planner.sweep import BodyConfig, swept_sphere_ranges
+from scenes.halton import halton_directions
+from sim.config import resolve_config
+from sim.configtree import identity_dict
+
+R = 0.1
+MISS = 10.0
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def test_one_point_hand_solved():
+    """One return at P = (1, 0, 0): the head-on ray reads |P| - R; a ray at perpendicular offset
+    p < R from P reads s - sqrt(R^2 - p^2); rays that pass wider or point away keep their range."""
+    theta = math.asin(0.05)                                   # offset 0.05 m at 1 m
+    dirs = _unit([[1, 0, 0], [math.cos(theta), math.sin(theta), 0], [0.9, 0.3, 0], [-1, 0, 0]])
+    dist = np.array([1.0, MISS, MISS, MISS])
+    t = swept_sphere_ranges(dirs, dist, R, max_range_m=MISS)
+    expect_1 = math.cos(theta) - math.sqrt(R * R - 0.05 ** 2)
+    np.testing.assert_allclose(t, [0.9, expect_1, MISS, MISS], rtol=0, atol=1e-12)
+
+
+def test_radius_zero_and_overlap():
+    dirs = _unit([[1, 0, 0], [0, 1, 0], [-1, 0, 0]])
+    dist = np.array([0.05, 3.0, MISS])
+    np.testing.assert_array_equal(swept_sphere_ranges(dirs, dist, 0.0, MISS), dist)
+    t = swept_sphere_ranges(dirs, dist, R, MISS)
+    # the body already overlaps the point at 0.05 m: no motion towards it; away from it is free
+    assert t[0] == 0.0 and t[1] == pytest.approx(2.9) and t[2] == MISS
+
+
+def _wall(dirs: np.ndarray, clearance_m: float) -> np.ndarray:
+    """Ranges to the plane z = -clearance_m (misses read MISS)."""
+    down = -dirs[:, 2]
+    with np.errstate(divide="ignore"):
+        d = np.where(down > 0, clearance_m / down, np.inf)
+    return np.minimum(d, MISS)
+
+
+@pytest.mark.parametrize("clearance_m", [0.15, 0.3])
+def test_wall_reads_the_inflated_plane_near_the_body(clearance_m):
+    """Against a plane the configuration-space range is (D - R)/cos(theta) for every ray; within
+    0.3 m of the body the Halton samples resolve it to ~2 mm on average (the worst ray, between
+    samples, by a few cm); the range minus R (``sensor.robot_radius_m``) is off by ten times more."""
+    dirs = halton_directions(1024)
+    t = swept_sphere_ranges(dirs, _wall(dirs, clearance_m), R, MISS, cutoff_m=2.4)
+    exact = _wall(dirs, clearance_m - R)
+    near = exact < 0.3
+    assert near.sum() > 100
+    err = np.abs(t[near] - exact[near])
+    assert err.mean() < 0.004 and err.max() < 0.06
+    assert (t >= exact - 1e-9).all()                         # samples of the plane: never shorter
+    shifted = _wall(dirs, clearance_m) - R
+    assert np.abs(shifted[near] - exact[near]).mean() > 5 * err.mean()
+
+
+def test_sphere_obstacle_reads_the_inflated_sphere():
+    """A ball of radius 0.4 m at 0.6 m: rays that see it meet the ball of radius 0.5 m (analytic) to
+    ~1 mm; rays past its silhouette would touch its hidden side, which no ray sampled, so they read
+    at least the inflated ball's range and at most their own."""
+    dirs, c, rs = halton_directions(1024), np.array([0.6, 0.0, 0.0]), 0.4
+
+    def hit(radius):
+        b = dirs @ c
+        disc = b * b - (c @ c - radius * radius)
+        with np.errstate(invalid="ignore"):
+            d = np.where((disc >= 0) & (b > 0), b - np.sqrt(disc), np.inf)
+        return np.minimum(d, MISS)
+
+    seen = hit(rs)
+    t = swept_sphere_ranges(dirs, seen, R, MISS, cutoff_m=2.4)
+    exact = hit(rs + R)
+    front = (exact < 0.3) & (seen < MISS)
+    assert front.sum() > 50 and np.abs(t[front] - exact[front]).mean() < 0.002
+    assert (t >= exact - 1e-9).all() and (t <= seen).all()
+
+
+def test_planner_body_section_feeds_only_the_obstacle_policy():
+    """``planner.body.radius_m`` resolves into the config tree (and leaves the default's identity
+    alone); the planner's obstacle term is the policy on the swept ranges."""
+    base = resolve_config([("planner.name", "baseline")])
+    body = resolve_config([("planner.name", "baseline"), ("planner.body.radius_m", "0.1")])
+    assert body.planner.body == BodyConfig(0.1) and body.identity_hash() != base.identity_hash()
+    assert "body" not in identity_dict(base)["planner"]
+    dirs = halton_directions(1024)
+    obs = Observation(np.zeros(3), np.array([0.0, 0.0, -0.3]), dirs, _wall(dirs, 0.2), MISS)
+    planner = make_planner("baseline", body=BodyConfig(0.1))
+    planner.reset(None, np.array([0.0, 0.0, -5.0]))
+    got = planner.step(obs).terms[0]
+    want = raycast_obstacle_policy(dirs, swept_sphere_ranges(dirs, obs.ray_distance_m, R, MISS, 2.4),
+                                   obs.velocity_mps, planner.obstacle_cfg, MISS)
+    np.testing.assert_allclose(got.A, want.A, rtol=1e-12)
+    point = obstacle_policy_of(obs, planner.obstacle_cfg)
+    # the wall, inflated by the body, is nearer along every ray: more weight, a stronger push up
+    assert np.trace(want.A) > 1.1 * np.trace(point.A) and want.Af[2] > 1.1 * point.Af[2] > 0
+
+
+def test_body_config_rejects_bad_radius():
+    with pytest.raises(ValueError, match="radius_m"):
+        BodyConfig(-0.1)
