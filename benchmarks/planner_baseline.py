@@ -1,6 +1,7 @@
 """Single-thread query time of the baseline planner step (target ≤ 0.2 ms at 1024 rays).
 
-Usage: ``python -m benchmarks.planner_baseline [--rays 1024] [--steps 3000]``; or call
+Usage: ``python -m benchmarks.planner_baseline [--rays 1024] [--steps 3000] [--body-radius 0.1]``
+(``--body-radius``: the obstacle policies on a body's swept-sphere ranges, ``planner.sweep``); or call
 ``baseline_query_benchmark()`` (returns a dict of stats per case). BLAS/OpenMP threads are pinned to
 1 before numpy is imported (when run as a module; callers should do the same).
 """
@@ -19,6 +20,7 @@ import numpy as np  # noqa: E402
 
 from planner.base import Observation  # noqa: E402
 from planner.registry import make_planner  # noqa: E402
+from planner.sweep import BodyConfig  # noqa: E402
 
 MAX_RANGE_M = 10.0  # rmp_dl raycasting_dl maximum_ray_length
 
@@ -57,14 +59,15 @@ def _stats(x_ms: np.ndarray) -> dict[str, float]:
             "p95_ms": float(np.percentile(x_ms, 95)), "max_ms": float(x_ms.max())}
 
 
-def baseline_query_benchmark(n_rays: int = 1024, n_steps: int = 3000, seed: int = 0) -> dict[str, dict]:
+def baseline_query_benchmark(n_rays: int = 1024, n_steps: int = 3000, seed: int = 0,
+                             body_radius_m: float = 0.0) -> dict[str, dict]:
     """Per case ('corner', 'all_hit'): stats (ms) of the wall ``PlanStep.query_s`` and of the step's
     thread CPU time (``time.thread_time_ns``; insensitive to other processes on shared cores)."""
     rng = np.random.default_rng(seed)
     out = {}
     for case in ("corner", "all_hit"):
         obs = _observations(n_rays, case, rng)
-        planner = make_planner("baseline")
+        planner = make_planner("baseline", body=BodyConfig(body_radius_m))
         planner.reset(None, np.array([9.0, 9.0, 9.0]))
         for o in obs:  # warm-up
             planner.step(o)
@@ -82,9 +85,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rays", type=int, default=1024)
     ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--body-radius", type=float, default=0.0, help="m; 0 = the paper's point robot")
     args = ap.parse_args()
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    for case, r in baseline_query_benchmark(args.rays, args.steps).items():
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; body radius {args.body_radius} m")
+    for case, r in baseline_query_benchmark(args.rays, args.steps, body_radius_m=args.body_radius).items():
         for kind in ("wall", "cpu"):
             s = r[kind]
             print(f"baseline step {case:8s} N={r['n_rays']} active={r['active_rays']:4.0f} {kind:4s}: "

@@ -24,7 +24,10 @@ Values and their sources:
 Levers (issue 14 section 3) are rungs too, each on top of the full-realism rung: the body radius
 in the obstacle policies (rays read clearance, ``sensor.robot_radius_m``: the 0.1 m body, or a
 0.2 m margin that also covers tracking error; or, ``+body``, the obstacle policies alone read the
-ranges the body's sphere can travel, ``planner.sweep``, while a network reads the sensor's), and the learned planners'
+ranges the body's sphere can travel, ``planner.sweep``, while a network reads the sensor's);
+``+predict``: the planner plans from the state its commands in flight lead to (latency
+compensation, ``sim.loop.Senses.predict``); ``+envelope``: the quadrotor's reference flies the
+command held to the airframe's thrust envelope (``control.thrust_envelope``); and the learned planners'
 ray memory (``planner.raymemory``), for the network's input only or, ``for_obstacles``, as the
 view every policy of the planner reads (the baseline included). An override of a planner section
 applies only to planners that have that section (``planner.registry.planner_parameters``).
@@ -100,10 +103,10 @@ LEVERS = [
          DYNAMICS[1].overrides + BODY),
     Rung("full+body", "lever", "full realism; obstacle policies on the 0.1 m body's swept-sphere ranges",
          FULL + BODY),
-    Rung("full+body+envelope", "lever", "as +body, the reference flies the command held to the thrust envelope",
-         FULL + BODY + (("vehicle.params.accel_envelope", True),)),
     Rung("full+body+predict", "lever", "as +body, the planner plans from the state its pending command leads to",
          FULL + BODY + PREDICT),
+    Rung("full+body+predict+envelope", "lever", "as +predict, the reference flies the command held to "
+         "the thrust envelope", FULL + BODY + PREDICT + (("vehicle.params.accel_envelope", True),)),
     Rung("depth_camera+memory", "lever", "depth camera with a 1 s ray memory (learned planners)",
          CAMERA + MEMORY),
     Rung("depth_camera+view", "lever", "depth camera, every policy on the binned 1 s memory",
