@@ -18,9 +18,11 @@ at which the sphere centred at ``t r_i`` touches any ``P_j``:
     s = P_j . r_i,  p^2 = |P_j|^2 - s^2;   if s > 0 and p < R:  t_ij = max(s - sqrt(R^2 - p^2), 0)
     t_i = min(d_i, min_j t_ij)
 
-(ray ``i``'s own hit gives ``d_i - R``). A miss (``d >= max_range_m``) is no point. Points farther
-than ``cutoff_m + 2R`` give ``t >= cutoff_m`` (``sqrt((c + 2R)^2 - R^2) - R >= c``) and are skipped,
-so every range below ``cutoff_m``, all the obstacle policy reads, is exact for the sampled points.
+(ray ``i``'s own hit gives ``d_i - R``). A miss (``d >= max_range_m``) is no point. A point at
+``|P|`` gives ``t >= |P| - R`` (the head-on case is the nearest touch), so points are visited
+nearest first and a ray stops at the first one with ``|P| - R`` at or past its best so far or
+``cutoff_m``; points past ``cutoff_m + 2R`` are never gathered. Every range below ``cutoff_m``, all
+the obstacle policy reads, is exact for the sampled points; one at or past it is only ``>= cutoff_m``.
 Between the samples of a distant surface (ray spacing ~ 6 deg, 0.25 m at 2.4 m) the sphere may
 fit through a gap that is not there; near the body the samples are dense.
 """
@@ -66,13 +68,21 @@ def _near_points(ray_dirs, ray_distance_m, max_range_m, reach_m):  # pragma: no 
 
 
 @njit(cache=True)
-def _sweep(ray_dirs, ray_distance_m, pts, radius_m):  # pragma: no cover - compiled
+def _sweep(ray_dirs, ray_distance_m, pts, radius_m, cutoff_m):  # pragma: no cover - compiled
+    """Per ray the first touch over the points, visited nearest first: a point at |P| gives
+    ``t >= |P| - R`` (the head-on case), so the visit stops once that reaches the ray's best so far
+    (or ``cutoff_m``, past which the range need not be exact)."""
     n, r2 = len(ray_distance_m), radius_m * radius_m
     out = ray_distance_m.copy()
     norms2 = (pts * pts).sum(axis=1)
+    order = np.argsort(norms2)
+    pts, norms2 = pts[order], norms2[order]
+    norms = np.sqrt(norms2)
     for i in range(n):
         u0, u1, u2, best = ray_dirs[i, 0], ray_dirs[i, 1], ray_dirs[i, 2], out[i]
         for j in range(len(pts)):
+            if norms[j] - radius_m >= min(best, cutoff_m):
+                break
             s = pts[j, 0] * u0 + pts[j, 1] * u1 + pts[j, 2] * u2
             if s <= 0.0:
                 continue
@@ -99,4 +109,4 @@ def swept_sphere_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, radius
     dirs = np.ascontiguousarray(ray_dirs, dtype=np.float64)
     reach = cutoff_m + 2.0 * radius_m if np.isfinite(cutoff_m) else np.inf
     pts = _near_points(dirs, dist, float(max_range_m), float(reach))
-    return _sweep(dirs, dist, pts, float(radius_m))
+    return _sweep(dirs, dist, pts, float(radius_m), float(cutoff_m))

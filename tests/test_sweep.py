@@ -36,6 +36,30 @@ def test_one_point_hand_solved():
     np.testing.assert_allclose(t, [0.9, expect_1, MISS, MISS], rtol=0, atol=1e-12)
 
 
+def _brute(dirs: np.ndarray, dist: np.ndarray, radius_m: float) -> np.ndarray:
+    """Every ray against every returned point, no culling (the definition in planner.sweep)."""
+    pts, out = dirs * dist[:, None], dist.copy()
+    for i, u in enumerate(dirs):
+        s = pts @ u
+        p2 = (pts * pts).sum(axis=1) - s * s
+        m = (s > 0) & (p2 < radius_m ** 2) & (dist < MISS)
+        if m.any():
+            out[i] = min(out[i], np.maximum(s[m] - np.sqrt(radius_m ** 2 - p2[m]), 0.0).min())
+    return out
+
+
+def test_culled_sweep_is_the_brute_force_below_the_cutoff():
+    """Nearest-first visiting with early exit changes no range the obstacle policy reads."""
+    rng = np.random.default_rng(3)
+    dirs = halton_directions(1024)
+    dist = np.where(rng.random(1024) < 0.2, MISS, rng.uniform(0.05, 4.0, 1024))
+    want, got = _brute(dirs, dist, R), swept_sphere_ranges(dirs, dist, R, MISS, cutoff_m=2.4)
+    below = want < 2.4
+    assert below.sum() > 300
+    np.testing.assert_allclose(got[below], want[below], rtol=0, atol=1e-12)
+    assert (got[~below] >= 2.4).all()
+
+
 def test_radius_zero_and_overlap():
     dirs = _unit([[1, 0, 0], [0, 1, 0], [-1, 0, 0]])
     dist = np.array([0.05, 3.0, MISS])
