@@ -87,7 +87,8 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--body-radius", type=float, default=0.0, help="m; 0 = the paper's point robot")
     args = ap.parse_args()
-    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; body radius {args.body_radius} m")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; "
+          f"body radius {args.body_radius} m")
     for case, r in baseline_query_benchmark(args.rays, args.steps, body_radius_m=args.body_radius).items():
         for kind in ("wall", "cpu"):
             s = r[kind]

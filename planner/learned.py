@@ -19,8 +19,17 @@ import torch
 from threadpoolctl import threadpool_limits
 
 from planner.checkpoint import file_id, load_model
-from planner.decoding import (DEFAULT_DECODE, DEFAULT_STALL, DEFAULT_TRAIL, MODES_DECODE, STALL, TRAIL, DecodeConfig,
-                              StallConfig, TrailConfig)
+from planner.decoding import (
+    DEFAULT_DECODE,
+    DEFAULT_STALL,
+    DEFAULT_TRAIL,
+    MODES_DECODE,
+    STALL,
+    TRAIL,
+    DecodeConfig,
+    StallConfig,
+    TrailConfig,
+)
 from planner.networks import ARCHS, LearnedDirection
 from planner.policies import DEFAULT_GOAL, DEFAULT_OBSTACLE, GoalConfig, ObstacleConfig
 from planner.raymemory import DEFAULT_MEMORY, RayMemoryConfig

@@ -200,10 +200,10 @@ def _ray_terms(index: np.ndarray, r: np.ndarray, k: np.ndarray, c: np.ndarray, w
 def obstacle_policy_of(obs: Observation, cfg: ObstacleConfig = DEFAULT_OBSTACLE,
                        per_ray: bool = False, body_radius_m: float = 0.0) -> ObstacleRmp:
     """``raycast_obstacle_policy`` on an ``Observation``; with ``body_radius_m`` > 0 on the ranges
-    a sphere of that radius can travel (``planner.sweep.swept_sphere_ranges``)."""
+    a sphere of that radius can travel (``planner.sweep.swept_sphere_ranges``, which keeps a NaN or
+    negative reading where it was, so the policy's own check rejects it)."""
     dist = obs.ray_distance_m
     if body_radius_m > 0:
-        check_rays(obs.ray_dirs, dist)
         dist = swept_sphere_ranges(obs.ray_dirs, dist, body_radius_m, obs.max_range_m,
                                    min(cfg.radius_m, obs.max_range_m))
     return raycast_obstacle_policy(obs.ray_dirs, dist, obs.velocity_mps, cfg, obs.max_range_m, per_ray)

@@ -138,3 +138,14 @@ def test_planner_body_section_feeds_only_the_obstacle_policy():
 def test_body_config_rejects_bad_radius():
     with pytest.raises(ValueError, match="radius_m"):
         BodyConfig(-0.1)
+
+
+@pytest.mark.parametrize("bad", [np.nan, -0.5])
+def test_bad_readings_are_rejected_through_the_sweep(bad):
+    """The sweep keeps a NaN or negative reading in its ray, so the obstacle policy rejects it."""
+    dirs = halton_directions(1024)
+    dist = np.full(1024, 1.0)
+    dist[5] = bad
+    obs = Observation(np.zeros(3), np.zeros(3), dirs, dist, MISS)
+    with pytest.raises(ValueError, match="bad ray observation"):
+        obstacle_policy_of(obs, body_radius_m=R)

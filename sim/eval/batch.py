@@ -56,9 +56,9 @@ from planner.decoding import ModeDecoder
 from planner.networks import LearnedDirection
 from planner.npnet import decode_topk_one
 from planner.policies import GoalConfig, ObstacleConfig, StraightLineDirection, check_rays
-from planner.sweep import swept_sphere_ranges
 from planner.reactive import RmpPlanner
 from planner.rmp import soft_norm_h
+from planner.sweep import swept_sphere_ranges
 from sim.config import RunConfig
 from sim.configtree import ConfigError, identity_dict
 from sim.episodes import Episode
@@ -124,9 +124,7 @@ def swept_batch(dirs: np.ndarray, dist_m: np.ndarray, radius_m: float, cfg: Obst
     """The ranges (B, N) m the obstacle policies read: ``dist_m`` for the paper's point robot, each
     row's swept-sphere ranges (``planner.sweep``) for a body of ``radius_m`` > 0."""
     if radius_m <= 0:
-        return dist_m
-    for row in np.flatnonzero(~(dist_m >= 0).all(axis=1)):
-        check_rays(dirs, dist_m[row])
+        return dist_m  # a NaN or negative reading stays in its ray: ``obstacle_batch`` rejects it
     cutoff = min(cfg.radius_m, max_range_m)
     return np.stack([swept_sphere_ranges(dirs, d, radius_m, max_range_m, cutoff) for d in dist_m])
 
@@ -201,8 +199,9 @@ class NetworkDirections:
         self.state = tuple(torch.zeros(1, lanes, hid, dtype=dtype, device=device) for _ in range(2)) \
             if self.model.cfg.recurrent else None
         self.stall_on = source.stall_cfg.window_steps > 0
-        self.modes = None if source.decode_cfg.mode == "topk" else \
-            [ModeDecoder(source.decode_cfg, self.dirs, source.trail_cfg, source.stall_cfg) for _ in range(lanes)]
+        decoder = functools.partial(ModeDecoder, source.decode_cfg, self.dirs, source.trail_cfg,
+                                    source.stall_cfg)
+        self.modes = None if source.decode_cfg.mode == "topk" else [decoder() for _ in range(lanes)]
 
     @torch.inference_mode()
     def logits(self, lanes, rel_goal_m: np.ndarray, dist: np.ndarray):

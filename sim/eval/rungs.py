@@ -103,8 +103,8 @@ LEVERS = [
          DYNAMICS[1].overrides + BODY),
     Rung("full+body", "lever", "full realism; obstacle policies on the 0.1 m body's swept-sphere ranges",
          FULL + BODY),
-    Rung("full+body+predict", "lever", "as +body, the planner plans from the state its pending command leads to",
-         FULL + BODY + PREDICT),
+    Rung("full+body+predict", "lever",
+         "as +body, the planner plans from the state its pending command leads to", FULL + BODY + PREDICT),
     Rung("full+body+predict+envelope", "lever", "as +predict, the reference flies the command held to "
          "the thrust envelope", FULL + BODY + PREDICT + (("vehicle.params.accel_envelope", True),)),
     Rung("depth_camera+memory", "lever", "depth camera with a 1 s ray memory (learned planners)",
