@@ -19,7 +19,7 @@ from pathlib import Path
 
 from planner.checkpoint import CheckpointError
 from sim.configtree import ConfigError, parse_set
-from sim.eval.fidelity import Study, plot, run_cells, summarise, table
+from sim.eval.fidelity import Study, cell_csv, plot, run_cells, summarise, table
 from sim.eval.rungs import PAPER, RUNGS, select_rungs
 from sim.eval.runner import EvaluationError
 
@@ -38,6 +38,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path, default=None, help="folder (default results/fidelity/<world>)")
     ap.add_argument("--report-only", action="store_true", help="tabulate the CSVs there, fly nothing")
+    ap.add_argument("--against", default=PAPER.name,
+                    help="the rung every cell is paired with (default paper); another writes "
+                         "fidelity_vs_<rung>.md and no plot")
     ap.add_argument("--list", action="store_true", help="print the rungs and exit")
     return ap
 
@@ -52,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("results/fidelity") / args.world.replace(":", "_")
     try:
         rungs = select_rungs(args.rungs)
+        against = select_rungs(args.against)[0]
         if PAPER not in rungs:
             rungs = [PAPER] + rungs  # every cell pairs with the paper rung
         study = Study(args.world, args.protocol, args.seed, args.max_steps, tuple(parse_set(args.set)))
@@ -60,12 +64,15 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyError, ConfigError, CheckpointError, EvaluationError, ValueError, FileNotFoundError) as e:
         print(f"sim.fidelity: error: {str(e).strip(chr(39)).splitlines()[0]}", file=sys.stderr)
         return 2
-    cells = summarise(out, rungs, planners)
-    text = table(cells, rungs, planners)
+    cells = summarise(out, rungs, planners, against)
+    text = table(cells, rungs, planners, against)
     out.mkdir(parents=True, exist_ok=True)
     head = f"# Fidelity ladder on {args.world} ({args.protocol}, seed {args.seed})\n\n"
-    (out / "fidelity.md").write_text(head + text)
-    plot(cells, rungs, planners, out / "fidelity.png", f"{args.world}: success by rung")
+    if against is PAPER:
+        (out / "fidelity.md").write_text(head + text)
+        plot(cells, rungs, planners, out / "fidelity.png", f"{args.world}: success by rung")
+    else:
+        (out / f"fidelity_vs_{cell_csv(out, against, '').parent.name}.md").write_text(head + text)
     print(text)
     return 0
 

@@ -357,6 +357,11 @@ def test_fidelity_cli_flies_pairs_and_reports(tmp_path, capsys):
     assert "| lidar |" in text and "| paper |" in text and (out / "fidelity.png").is_file()
     assert len((out / "lidar" / "baseline.csv").read_text().splitlines()) == 3
     assert fidelity_main(args + ["--report-only"]) == 0
+    # paired with another rung: its own file; the paper table stays as it was
+    paper_table = (out / "fidelity.md").read_text()
+    assert fidelity_main(args + ["--report-only", "--against", "lidar"]) == 0
+    vs = (out / "fidelity_vs_lidar.md").read_text()
+    assert "Δ vs lidar" in vs and "| paper |" in vs and (out / "fidelity.md").read_text() == paper_table
     assert fidelity_main(["--rungs", "warp_drive", "--out", str(out)]) == 2
     assert "unknown rung" in capsys.readouterr().err
 

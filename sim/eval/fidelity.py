@@ -108,15 +108,16 @@ def cell_summary(rows: list[dict], paper_rows: list[dict]) -> dict:
                                    {int(r["episode"]): r for r in paper_rows})}
 
 
-def summarise(out: Path, rungs: list[Rung], planners: list[str]) -> dict[tuple[str, str], dict]:
-    """(rung, planner) -> ``cell_summary`` of every cell with rows."""
+def summarise(out: Path, rungs: list[Rung], planners: list[str],
+              against: Rung = PAPER) -> dict[tuple[str, str], dict]:
+    """(rung, planner) -> ``cell_summary`` of every cell with rows, paired with ``against``'s cell."""
     cells = {}
     for planner in planners:
-        paper_rows = read_rows(cell_csv(out, PAPER, planner))
+        ref_rows = read_rows(cell_csv(out, against, planner))
         for rung in rungs:
             rows = read_rows(cell_csv(out, rung, planner))
             if rows:
-                cells[(rung.name, planner)] = cell_summary(rows, paper_rows)
+                cells[(rung.name, planner)] = cell_summary(rows, ref_rows)
     return cells
 
 
@@ -124,9 +125,11 @@ def _f(x: float, nd: int = 2) -> str:
     return "–" if not math.isfinite(x) else f"{x:.{nd}f}"
 
 
-def table(cells: dict[tuple[str, str], dict], rungs: list[Rung], planners: list[str]) -> str:
-    """The markdown table: one row per cell, rungs in ladder order."""
-    lines = ["| rung | change | planner | n | success [95 % CI] | coll. | t/o | Δ vs paper [paired 95 % CI] "
+def table(cells: dict[tuple[str, str], dict], rungs: list[Rung], planners: list[str],
+          against: Rung = PAPER) -> str:
+    """The markdown table: one row per cell, rungs in ladder order, each paired with ``against``."""
+    lines = ["| rung | change | planner | n | success [95 % CI] | coll. | t/o | "
+             f"Δ vs {against.name} [paired 95 % CI] "
              "| lost / gained | McNemar p | path m | min clear. m | tracking RMS m (median) |",
              "|" + "---|" * 13]
     for rung in rungs:
@@ -136,7 +139,7 @@ def table(cells: dict[tuple[str, str], dict], rungs: list[Rung], planners: list[
                 continue
             p = c["paired"]
             lo, hi = max(c["ci95"][0], 0.0), min(c["ci95"][1], 1.0)
-            delta = "–" if rung.name == PAPER.name or not p["n"] else \
+            delta = "–" if rung.name == against.name or not p["n"] else \
                 f"{p['delta']:+.2f} [{_f(p['ci95'][0])}, {_f(p['ci95'][1])}] (n={p['n']})"
             lines.append(f"| {rung.name} | {rung.text} | {planner} | {c['n']} | {c['success_rate']:.2f} "
                          f"[{lo:.2f}, {hi:.2f}] | {c['collision']} | {c['timeout']} | {delta} | "
