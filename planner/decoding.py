@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -125,6 +125,11 @@ class StallConfig:
     min_progress_m: float = 0.5  # 75 and 0.5 m: mode_trace.py's stalled span (3 s at 25 Hz)
     radius_m: float = 1.0        # a block holds within this radius of where it was recorded
     #                              (the trail's radius: a doorway is 0.8-1.2 m)
+    # The followed mode stays a candidate below ``DecodeConfig.min_mode_mass`` (``followed_mode``):
+    # the ``*_hold`` planners (fourteenth session). Added after results were recorded, so it carries
+    # ``sim.configtree.later``'s marker: at False it is no part of a config's identity (the planner
+    # package cannot import ``sim``; the marker is that function's metadata, written out).
+    hold_followed: bool = field(default=False, metadata={"later_neutral": (False, False)})
 
     def __post_init__(self) -> None:
         if isinstance(self.window_steps, bool) or not isinstance(self.window_steps, int) \
@@ -134,6 +139,8 @@ class StallConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"StallConfig.{name} must be a finite number >= 0, got {v!r}")
+        if not isinstance(self.hold_followed, bool):
+            raise ValueError(f"StallConfig.hold_followed must be a bool, got {self.hold_followed!r}")
 
 
 DEFAULT_TRAIL = TrailConfig()                # no trail: every planner but the ``*_trail`` ones
@@ -142,6 +149,7 @@ DEFAULT_DECODE = DecodeConfig()              # rmp_dl's top-50 decoding: the shi
 MODES_DECODE = DecodeConfig(mode="modes")    # the ``*_modes`` planners
 DEFAULT_STALL = StallConfig()                # no stall re-selection: every planner but ``*_stall``
 STALL = StallConfig(window_steps=75)         # the ``*_stall`` planners (with TRAIL)
+STALL_HOLD = StallConfig(window_steps=75, hold_followed=True)  # the ``*_hold`` planners (with TRAIL)
 
 
 @njit(cache=True)
@@ -200,15 +208,18 @@ def cluster_modes(probs, directions, k, cluster_cos):  # pragma: no cover - comp
 
 
 @njit(cache=True)
-def select_mode(mode_dirs, mode_mass, prev_dir, keep_cos, switch_margin, min_mode_mass):  # pragma: no cover
+def select_mode(mode_dirs, mode_mass, prev_dir, keep_cos, switch_margin, min_mode_mass,
+                hold=-1):  # pragma: no cover - compiled
     """(index of the chosen mode, switched, number of modes considered). ``prev_dir`` (3,) is the
     previous step's chosen direction, zero on an episode's first step. The heaviest mode (lowest
-    index of equal masses) is always considered, the others only with ``min_mode_mass`` or more
-    (and more than zero)."""
+    index of equal masses) and mode ``hold`` (-1: none; ``followed_mode``) are always considered
+    (``hold`` while its mass is above zero), the others only with ``min_mode_mass`` or more (and
+    more than zero)."""
     heaviest = int(np.argmax(mode_mass))
     kept, kept_cos, n = -1, -2.0, 0
     for i in range(len(mode_mass)):
-        if i != heaviest and (mode_mass[i] < min_mode_mass or not mode_mass[i] > 0.0):
+        held = i == hold and mode_mass[i] > 0.0
+        if i != heaviest and not held and (mode_mass[i] < min_mode_mass or not mode_mass[i] > 0.0):
             continue
         n += 1
         c = mode_dirs[i, 0] * prev_dir[0] + mode_dirs[i, 1] * prev_dir[1] + mode_dirs[i, 2] * prev_dir[2]
@@ -221,6 +232,17 @@ def select_mode(mode_dirs, mode_mass, prev_dir, keep_cos, switch_margin, min_mod
     if mode_mass[heaviest] > switch_margin * mode_mass[kept]:
         return heaviest, heaviest != kept, n
     return kept, False, n
+
+
+def followed_mode(mode_dirs: np.ndarray, prev_dir: np.ndarray, keep_cos: float) -> int:
+    """Index of the mode (``mode_dirs`` (m, 3) unit) nearest the previous choice ``prev_dir`` (3,)
+    within the keep angle (cosine ``keep_cos``), whatever its mass; -1 where none is (or on an
+    episode's first step, ``prev_dir`` zero)."""
+    if not np.any(prev_dir):
+        return -1
+    c = mode_dirs @ prev_dir
+    i = int(np.argmax(c))
+    return i if c[i] >= keep_cos else -1
 
 
 class ModeChoice(NamedTuple):
@@ -274,10 +296,12 @@ class ModeDecoder:
             stalled = self._stalled(p)
             if stalled:
                 self._blocks = np.vstack([self._blocks, np.concatenate([p, self._prev])])
+        hold = followed_mode(dirs, self._prev, self._keep_cos) if self.stall.hold_followed else -1
+        if self.stall.window_steps > 0:
             score = unblocked_score(score, mass, block_counts(dirs, self._blocks, p, self.stall.radius_m,
-                                                             self._keep_cos), self.cfg.min_mode_mass)
+                                                             self._keep_cos), self.cfg.min_mode_mass, hold)
         i, switched, n = select_mode(dirs, score, self._prev, self._keep_cos, self.cfg.switch_margin,
-                                     self.cfg.min_mode_mass)
+                                     self.cfg.min_mode_mass, hold)
         self._prev = dirs[i]
         return ModeChoice(dirs[i], n, switched, dirs, mass, stalled)
 
@@ -294,12 +318,16 @@ class ModeDecoder:
         return True
 
 
-def unblocked_score(score: np.ndarray, mass: np.ndarray, blocks: np.ndarray, min_mode_mass: float) -> np.ndarray:
+def unblocked_score(score: np.ndarray, mass: np.ndarray, blocks: np.ndarray, min_mode_mass: float,
+                    hold: int = -1) -> np.ndarray:
     """``score`` (m,) with zero (never chosen) for each mode that has more blocks (m,) than the least
-    blocked of the modes that ``select_mode`` considers (the heaviest ``mass`` and every mode with
-    ``min_mode_mass`` or more): a blocked direction yields only to modes that count."""
+    blocked of the modes that ``select_mode`` considers (the heaviest ``mass``, every mode with
+    ``min_mode_mass`` or more, and mode ``hold`` if >= 0): a blocked direction yields only to modes
+    that count."""
     considered = mass >= min_mode_mass
     considered[int(np.argmax(mass))] = True
+    if hold >= 0:
+        considered[hold] = True
     fewest = blocks[considered].min()
     return np.where(considered & (blocks <= fewest), score, 0.0)
 

@@ -25,6 +25,7 @@ from planner.decoding import (
     DEFAULT_TRAIL,
     MODES_DECODE,
     STALL,
+    STALL_HOLD,
     TRAIL,
     DecodeConfig,
     StallConfig,
@@ -73,8 +74,11 @@ def planner_label(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE,
     """Registry name of network ``name`` through ``engine``: ``ffn`` (float32 NumPy), ``ffn_int8``...,
     with ``_modes`` appended under mode selection (``ffn_modes``), ``_trail`` under mode selection
     with a breadcrumb trail (``ffn_mix_trail``), ``_stall`` under mode selection re-opened at
-    stalls (``ffn_ens_stall``: registered with the trail too)."""
+    stalls (``ffn_ens_stall``: registered with the trail too), ``_hold`` where the stall rule also
+    holds the followed mode below the mass floor (``ffn_ens_hold``)."""
     label = name if engine == "numpy" else f"{name}_{engine}"
+    if stall.hold_followed:
+        return f"{label}_hold"
     if stall.window_steps > 0:
         return f"{label}_stall"
     if trail.weight > 0.0:
@@ -172,3 +176,4 @@ for _label, _names in ENSEMBLES.items():
     _register_ensemble(_label, _names, MODES_DECODE)
     _register_ensemble(_label, _names, MODES_DECODE, trail=TRAIL)
     _register_ensemble(_label, _names, MODES_DECODE, trail=TRAIL, stall=STALL)
+    _register_ensemble(_label, _names, MODES_DECODE, trail=TRAIL, stall=STALL_HOLD)

@@ -7,8 +7,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner.decoding import (DEFAULT_STALL, STALL, TRAIL, DecodeConfig, ModeDecoder, StallConfig, block_counts,
-                              unblocked_score)
+from planner.decoding import (
+    DEFAULT_STALL,
+    STALL,
+    STALL_HOLD,
+    TRAIL,
+    DecodeConfig,
+    ModeDecoder,
+    StallConfig,
+    block_counts,
+    followed_mode,
+    select_mode,
+    unblocked_score,
+)
 
 COS45 = np.cos(np.radians(45.0))
 
@@ -88,3 +99,55 @@ def test_a_position_array_reused_by_the_caller_is_not_a_stall():
     for _ in range(12):
         pos += [0.2, 0.0, 0.0]
         assert not stuck.decode(probs, pos).stalled
+
+
+def test_followed_mode_is_the_nearest_within_the_keep_angle_whatever_its_mass():
+    modes = np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0]])
+    d30 = np.array([np.cos(np.radians(30)), np.sin(np.radians(30)), 0])
+    assert followed_mode(modes, d30, COS45) == 0             # 30° from +x, 60° from +y
+    assert followed_mode(modes, np.array([0, 0, 1.0]), COS45) == -1   # 90° from every mode
+    assert followed_mode(modes, np.zeros(3), COS45) == -1    # the first step follows nothing
+
+
+def test_a_held_mode_below_the_floor_stays_a_candidate():
+    """The doorway of the twelfth session's trace: the followed mode (+y) fell to 0.03 of the mass,
+    the heaviest (+x, 0.97) is blocked. Without the hold +y is not considered, so the block yields
+    to nothing and +x is chosen; held, +y keeps the blocked +x off and is kept."""
+    modes, mass, blocks = np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.array([0.97, 0.03]), np.array([1.0, 0])
+    prev = np.array([0, 1.0, 0])
+    plain = unblocked_score(mass, mass, blocks, 0.05)
+    assert select_mode(modes, plain, prev, COS45, 3.0, 0.05) == (0, True, 1)
+    held = unblocked_score(mass, mass, blocks, 0.05, hold=1)
+    np.testing.assert_array_equal(held, [0.0, 0.03])
+    assert select_mode(modes, held, prev, COS45, 3.0, 0.05, 1) == (1, False, 1)
+    # unblocked, a held light mode still yields to a heaviest with more than 3x its mass
+    assert select_mode(modes, mass, prev, COS45, 3.0, 0.05, 1) == (0, True, 2)
+
+
+def test_the_hold_decoder_keeps_a_light_mode_past_a_blocked_heavy_one():
+    """Decoder level: +x heavy and -x light, stalled at one place. The stall planner leaves +x for
+    -x at the stall, and when -x falls below the floor goes back to the blocked +x; the hold
+    planner stays on -x."""
+    dirs, _ = _two_modes()
+    even, light = np.array([2.0, 2.0, 1.0, 1.0]), np.array([2.0, 2.0, 0.04, 0.04])
+    cfg, here = DecodeConfig(mode="modes", top_k=4), np.zeros(3)
+    stall = StallConfig(window_steps=5, min_progress_m=0.5)
+    hold = StallConfig(window_steps=5, min_progress_m=0.5, hold_followed=True)
+    for cfg_stall, back_to_x in ((stall, True), (hold, False)):
+        dec = ModeDecoder(cfg, dirs, stall=cfg_stall)
+        first = [dec.decode(even / even.sum(), here) for _ in range(6)]   # the 6th call: a stall, -x
+        assert first[-1].stalled and first[-1].direction[0] < 0
+        after = dec.decode(light / light.sum(), here)                   # -x at 0.02 of the mass
+        assert (after.direction[0] > 0) == back_to_x
+
+
+def test_hold_config_identity():
+    from sim.config import resolve_config
+    with pytest.raises(ValueError, match="hold_followed"):
+        StallConfig(hold_followed=1)
+
+    def ident(name):
+        return resolve_config([("planner.name", name)]).identity()["planner"]
+    assert "hold_followed" not in ident("ffn_ens_stall")["stall"]   # off: the recorded hashes stand
+    assert ident("ffn_ens_hold")["stall"]["hold_followed"] is True
+    assert ident("ffn_ens_hold")["stall"]["window_steps"] == STALL_HOLD.window_steps
