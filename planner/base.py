@@ -5,7 +5,7 @@ Frames and units: world frame, metres, seconds (z up), as everywhere in this pro
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
@@ -22,6 +22,16 @@ def _vec3(name: str, v) -> np.ndarray:
     if a.shape != (3,) or not np.isfinite(a).all():
         raise ValueError(f"Observation.{name}: expected a finite (3,) vector, got shape {a.shape}: {a}")
     return a
+
+
+LATER_KEY = "later_neutral"  # the metadata key of sim.configtree.later (tests/test_stall.py checks)
+
+
+def later_field(default):
+    """A config field added after results were recorded under its tree's hash: ``sim.configtree.later``
+    for the planner package, which cannot import ``sim``. At ``default`` it is no part of a config's
+    identity, so every earlier hash stands."""
+    return field(default=default, metadata={LATER_KEY: (default, default)})
 
 
 @dataclass(frozen=True, eq=False)

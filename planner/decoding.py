@@ -45,12 +45,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from planner.base import later_field
 from planner.npnet import kth_largest
 from scenes.constants import TOP_K
 
@@ -126,10 +127,9 @@ class StallConfig:
     radius_m: float = 1.0        # a block holds within this radius of where it was recorded
     #                              (the trail's radius: a doorway is 0.8-1.2 m)
     # The followed mode stays a candidate below ``DecodeConfig.min_mode_mass`` (``followed_mode``):
-    # the ``*_hold`` planners (fourteenth session). Added after results were recorded, so it carries
-    # ``sim.configtree.later``'s marker: at False it is no part of a config's identity (the planner
-    # package cannot import ``sim``; the marker is that function's metadata, written out).
-    hold_followed: bool = field(default=False, metadata={"later_neutral": (False, False)})
+    # the ``*_hold`` planners (fourteenth session; added after results were recorded: at False it
+    # is no part of a config's identity).
+    hold_followed: bool = later_field(False)
 
     def __post_init__(self) -> None:
         if isinstance(self.window_steps, bool) or not isinstance(self.window_steps, int) \

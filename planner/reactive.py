@@ -9,6 +9,7 @@ planners (``planner.learned``) a network's direction, all through a ``DirectionS
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from typing import TYPE_CHECKING
@@ -33,7 +34,7 @@ from planner.policies import (
 from planner.raymemory import DEFAULT_MEMORY, RayMemory, RayMemoryConfig
 from planner.registry import register
 from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
-from planner.sweep import DEFAULT_BODY, BodyConfig
+from planner.sweep import DEFAULT_BODY, BodyConfig, network_ranges
 from scenes.constants import N_RAYS
 from scenes.halton import halton_directions
 
@@ -108,7 +109,12 @@ class RmpPlanner:
             raise RuntimeError(f"{self.name}: call reset() before step()")
         if self.view is not None:
             obs = self.view.view(obs)
-        ob = obstacle_policy_of(obs, self.obstacle_cfg, body_radius_m=self.body_cfg.radius_m)
+        if self.body_cfg.for_network and self.body_cfg.radius_m > 0:  # every term reads the swept ranges
+            obs = dataclasses.replace(obs, ray_distance_m=network_ranges(
+                obs.ray_dirs, obs.ray_distance_m, self.body_cfg, obs.max_range_m))
+            ob = obstacle_policy_of(obs, self.obstacle_cfg)
+        else:
+            ob = obstacle_policy_of(obs, self.obstacle_cfg, body_radius_m=self.body_cfg.radius_m)
         y, outputs = self.direction_source.direction(obs, self._goal_m)
         f_goal, A_goal = goal_policy(obs.position_m, obs.velocity_mps, self._goal_m, self.goal_cfg, y)
         accel_obs, accel = self._resolve(ob.Af, ob.A, f_goal, A_goal)

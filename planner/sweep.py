@@ -34,21 +34,29 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from planner.base import later_field
+
 
 @dataclass(frozen=True)
 class BodyConfig:
     """The body the obstacle policies keep clear: a sphere of ``radius_m`` about the sensor.
 
     0 is the paper's point robot (the ranges pass unchanged). The fidelity study's quadrotor is a
-    0.1 m sphere (``sim.vehicles.quadrotor.QuadrotorConfig.robot_radius_m``). Only the obstacle
-    policies read the swept ranges; a network's input stays the sensor's ranges it was trained on.
+    0.1 m sphere (``sim.vehicles.quadrotor.QuadrotorConfig.robot_radius_m``). The obstacle
+    policies read the swept ranges; a network's input stays the sensor's ranges it was trained on,
+    unless ``for_network``: then the direction source reads the swept ranges too, exact to the
+    sensor's range (``network_ranges``), the world as the body's centre sees it (configuration
+    space), so that a learned planner's guidance points where the body fits.
     """
 
     radius_m: float = 0.0
+    for_network: bool = later_field(False)   # fourteenth session; off: every recorded hash stands
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.radius_m) and self.radius_m >= 0):
             raise ValueError(f"BodyConfig.radius_m must be finite and >= 0, got {self.radius_m}")
+        if not isinstance(self.for_network, bool):
+            raise ValueError(f"BodyConfig.for_network must be a bool, got {self.for_network!r}")
 
 
 DEFAULT_BODY = BodyConfig()
@@ -110,3 +118,12 @@ def swept_sphere_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, radius
     reach = cutoff_m + 2.0 * radius_m if np.isfinite(cutoff_m) else np.inf
     pts = _near_points(dirs, dist, float(max_range_m), float(reach))
     return _sweep(dirs, dist, pts, float(radius_m), float(cutoff_m))
+
+
+def network_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, body: BodyConfig,
+                   max_range_m: float) -> np.ndarray:
+    """The ranges (N,) m a direction source reads: the sensor's, or with ``body.for_network`` (and
+    a radius) the swept-sphere ranges without a cutoff, exact to ``max_range_m``."""
+    if not (body.for_network and body.radius_m > 0):
+        return ray_distance_m
+    return swept_sphere_ranges(ray_dirs, ray_distance_m, body.radius_m, max_range_m)

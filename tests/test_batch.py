@@ -26,6 +26,7 @@ from planner.policies import (
 from planner.reactive import RmpPlanner
 from planner.registry import make_planner
 from planner.rmp import DEFAULT_RMP, resolve_with_identity
+from planner.sweep import BodyConfig
 from scenes.halton import halton_directions
 from sim import evaluate
 from sim.config import resolve_config
@@ -164,19 +165,26 @@ class Float64Direction(LearnedDirection):
 EVERY_10 = StallConfig(window_steps=10, min_progress_m=5.0)
 
 
-@pytest.mark.parametrize("name, steps, stall", [("ffn", "80", None), ("rnn_modes", "50", None),
-                                                ("ffn_trail", "60", None), ("ffn_stall", "60", EVERY_10)])
-def test_float64_network_batch_reproduces_the_loop(episodes, name, steps, stall):
+# a 0.1 m body whose swept-sphere ranges the network reads too (planner.sweep.network_ranges)
+NET_BODY = BodyConfig(0.1, for_network=True)
+NET_BODY_SETS = (("planner.body.radius_m", "0.1"), ("planner.body.for_network", "true"),
+                 ("vehicle.params.robot_radius_m", "0.1"))
+
+
+@pytest.mark.parametrize("name, steps, stall, body", [
+    ("ffn", "80", None, None), ("rnn_modes", "50", None, None), ("ffn_trail", "60", None, None),
+    ("ffn_stall", "60", EVERY_10, None), ("ffn", "80", None, NET_BODY)])
+def test_float64_network_batch_reproduces_the_loop(episodes, name, steps, stall, body):
     """One torch forward of the batch (LSTM state and mode choice per episode) in float64 against the
     float64 batch-1 forward, episode by episode."""
-    cfg = _cfg(name, ("loop.max_steps", steps))
-    proto = make_planner(name, **({"stall": stall} if stall else {}))
+    cfg = _cfg(name, ("loop.max_steps", steps), *(NET_BODY_SETS if body else ()))
+    proto = make_planner(name, **({"stall": stall} if stall else {}), **({"body": body} if body else {}))
     model64 = copy.deepcopy(proto.direction_source.model).double()
 
     def planner():
         src = proto.direction_source
         return RmpPlanner(name, Float64Direction(model64, src.decode_cfg, src.trail_cfg, src.stall_cfg),
-                          proto.obstacle_cfg, proto.goal_cfg, proto.rmp_cfg)
+                          proto.obstacle_cfg, proto.goal_cfg, proto.rmp_cfg, body=proto.body_cfg)
 
     loop = _loop(cfg, episodes, planner)
     _same_episodes(loop, Lockstep(cfg, episodes, planner(), net_dtype=torch.float64).run())

@@ -142,7 +142,10 @@ def test_the_hold_decoder_keeps_a_light_mode_past_a_blocked_heavy_one():
 
 
 def test_hold_config_identity():
+    from planner.base import later_field
     from sim.config import resolve_config
+    from sim.configtree import later
+    assert later_field(False).metadata == later(False).metadata   # the planner side of one marker
     with pytest.raises(ValueError, match="hold_followed"):
         StallConfig(hold_followed=1)
 

@@ -10,8 +10,9 @@ import pytest
 
 from planner.base import Observation
 from planner.policies import obstacle_policy_of, raycast_obstacle_policy
+from planner.reactive import RmpPlanner, StraightLineDirection
 from planner.registry import make_planner
-from planner.sweep import BodyConfig, swept_sphere_ranges
+from planner.sweep import BodyConfig, network_ranges, swept_sphere_ranges
 from scenes.halton import halton_directions
 from sim.config import resolve_config
 from sim.configtree import identity_dict
@@ -149,3 +150,42 @@ def test_bad_readings_are_rejected_through_the_sweep(bad):
     obs = Observation(np.zeros(3), np.zeros(3), dirs, dist, MISS)
     with pytest.raises(ValueError, match="bad ray observation"):
         obstacle_policy_of(obs, body_radius_m=R)
+
+
+class _Recording(StraightLineDirection):
+    """The baseline's direction, recording the ranges each call was handed."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: list[np.ndarray] = []
+
+    def direction(self, obs, goal_m):
+        self.seen.append(obs.ray_distance_m.copy())
+        return super().direction(obs, goal_m)
+
+
+def test_for_network_hands_the_direction_source_the_uncut_swept_ranges():
+    """``BodyConfig.for_network``: the direction source reads the swept ranges to the sensor's range
+    (no cutoff: a wall 3 m off reads ~2.9 m along the rays through its inflated plane, not the
+    point's 3 m); off, the sensor's ranges. The obstacle term is the same either way (exact below
+    the policy's cutoff)."""
+    dirs = halton_directions(1024)
+    obs = Observation(np.zeros(3), np.zeros(3), dirs, _wall(dirs, 3.0), MISS)
+    terms = []
+    for body in (BodyConfig(R), BodyConfig(R, for_network=True)):
+        src = _Recording()
+        planner = RmpPlanner("baseline", src, body=body)
+        planner.reset(None, np.array([5.0, 0.0, 0.0]))
+        terms.append(planner.step(obs).terms[0])
+        got = src.seen[-1]
+        if body.for_network:
+            want = _brute(dirs, obs.ray_distance_m, R)
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(got, network_ranges(dirs, obs.ray_distance_m, body, MISS))
+            down = obs.ray_distance_m < MISS
+            assert (got[down] < obs.ray_distance_m[down] - 0.09).all()
+        else:
+            np.testing.assert_array_equal(got, obs.ray_distance_m)
+    np.testing.assert_allclose(terms[0].A, terms[1].A, rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match="for_network"):
+        BodyConfig(R, for_network=1)

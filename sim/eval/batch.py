@@ -58,7 +58,7 @@ from planner.npnet import decode_topk_one
 from planner.policies import GoalConfig, ObstacleConfig, StraightLineDirection, check_rays
 from planner.reactive import RmpPlanner
 from planner.rmp import soft_norm_h
-from planner.sweep import swept_sphere_ranges
+from planner.sweep import network_ranges, swept_sphere_ranges
 from sim.config import RunConfig
 from sim.configtree import ConfigError, identity_dict
 from sim.episodes import Episode
@@ -376,9 +376,13 @@ class Lockstep:
         x, v, goal, p = self.x[lanes], self.v[lanes], self.goal[lanes], self.planner
         if not (np.isfinite(x).all() and np.isfinite(v).all()):
             raise ValueError("Observation: the batch's position or velocity is not finite")
-        Af, A = obstacle_batch(self.dirs, swept_batch(self.dirs, dist, p.body_cfg.radius_m, p.obstacle_cfg,
-                                                      self.cfg.sensor.max_range_m),
-                               v, p.obstacle_cfg, self.cfg.sensor.max_range_m)
+        rmax = self.cfg.sensor.max_range_m
+        if p.body_cfg.for_network:  # every term reads the swept ranges (``RmpPlanner.step``)
+            dist = np.stack([network_ranges(self.dirs, d, p.body_cfg, rmax) for d in dist])
+            Af, A = obstacle_batch(self.dirs, dist, v, p.obstacle_cfg, rmax)
+        else:
+            swept = swept_batch(self.dirs, dist, p.body_cfg.radius_m, p.obstacle_cfg, rmax)
+            Af, A = obstacle_batch(self.dirs, swept, v, p.obstacle_cfg, rmax)
         y, series = self.directions(lanes, x, v, dist, goal, self.t[lanes])
         for name, values in series.items():
             for lane, value in zip(lanes, values, strict=True):

@@ -94,6 +94,7 @@ SENSING = [
 MEMORY = (("planner.memory.horizon_s", 1.0),)
 BODY = (("planner.body.radius_m", 0.1),)  # the quadrotor's collision sphere (planner.sweep)
 PREDICT = (("loop.predict_latency", True),)  # latency compensation (sim.loop.Senses.predict)
+NET = (("planner.body.for_network", True),)  # the direction source reads the swept ranges too
 LEVERS = [
     Rung("full+radius", "lever", "full realism, rays read clearance to the 0.1 m body",
          FULL + (("sensor.robot_radius_m", 0.1),)),
@@ -107,6 +108,10 @@ LEVERS = [
          "as +body, the planner plans from the state its pending command leads to", FULL + BODY + PREDICT),
     Rung("full+body+predict+envelope", "lever", "as +predict, the reference flies the command held to "
          "the thrust envelope", FULL + BODY + PREDICT + (("vehicle.params.accel_envelope", True),)),
+    Rung("radius+body+net", "lever", "as radius+body, the network reads the swept-sphere ranges too",
+         DYNAMICS[1].overrides + BODY + NET),
+    Rung("full+body+predict+net", "lever", "as full+body+predict, the network reads the swept-sphere "
+         "ranges too", FULL + BODY + PREDICT + NET),
     Rung("depth_camera+memory", "lever", "depth camera with a 1 s ray memory (learned planners)",
          CAMERA + MEMORY),
     Rung("depth_camera+view", "lever", "depth camera, every policy on the binned 1 s memory",
