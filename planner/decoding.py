@@ -36,6 +36,14 @@ it there for the rest of the episode (``results/transfer/dev/mode_trace.py``); a
 halves the blocked mode's score was tried on one such episode first and let the heavier mode back
 within a few steps. Odometry only; nothing about obstacles is stored.
 
+With ``StallConfig.hold_followed`` (issue 12, the fourteenth session; the ``*_hold`` planners) the
+mode nearest the previous choice (``followed_mode``) stays a candidate of both the block rule and
+``select_mode`` whatever its mass. The twelfth session's trace of the stall rule ended at a doorway
+where the geodesic mode, once chosen, fell below ``min_mode_mass`` every few steps: no longer
+considered, it let the blocked heavy mode back into the room, and the choice flipped every 4 steps.
+Held, it keeps the blocked mode off; an unblocked heavier mode still takes over past the switch
+margin. No new parameter.
+
 The decoded direction is the chosen mode's mean direction. ``ModeDecoder`` carries the previous
 choice (and the trail) over an episode. Both kernels are compiled (numba): a few µs per 40 ms step for k = 50.
 Directions are unit vectors (n, 3), world frame; probabilities (n,) sum to 1.
