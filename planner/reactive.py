@@ -147,9 +147,10 @@ def baseline_planner(obstacle: ObstacleConfig = DEFAULT_OBSTACLE, goal: GoalConf
 
 @register("expert")
 def expert_planner(obstacle: ObstacleConfig = EXPERT_OBSTACLE, goal: GoalConfig = DEFAULT_GOAL,
-                   rmp: RmpConfig = DEFAULT_RMP) -> RmpPlanner:
-    """Privileged expert: geodesic-guided goal policy + its own avoidance gains (rmp_dl)."""
-    return RmpPlanner("expert", GeodesicDirection(), obstacle, goal, rmp)
+                   rmp: RmpConfig = DEFAULT_RMP, body: BodyConfig = DEFAULT_BODY) -> RmpPlanner:
+    """Privileged expert: geodesic-guided goal policy + its own avoidance gains (rmp_dl); ``body``:
+    the sphere its obstacle policies keep clear (``planner.sweep``; the fidelity study)."""
+    return RmpPlanner("expert", GeodesicDirection(), obstacle, goal, rmp, body=body)
 
 
 class ClearanceDirection(GeodesicDirection):

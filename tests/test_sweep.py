@@ -123,6 +123,9 @@ def test_planner_body_section_feeds_only_the_obstacle_policy():
     body = resolve_config([("planner.name", "baseline"), ("planner.body.radius_m", "0.1")])
     assert body.planner.body == BodyConfig(0.1) and body.identity_hash() != base.identity_hash()
     assert "body" not in identity_dict(base)["planner"]
+    expert = resolve_config([("planner.name", "expert"), ("planner.body.radius_m", "0.1")])
+    assert expert.planner.body == BodyConfig(0.1)          # the privileged expert carries it too
+    assert make_planner("expert", body=BodyConfig(0.1)).body_cfg == BodyConfig(0.1)
     dirs = halton_directions(1024)
     obs = Observation(np.zeros(3), np.array([0.0, 0.0, -0.3]), dirs, _wall(dirs, 0.2), MISS)
     planner = make_planner("baseline", body=BodyConfig(0.1))
