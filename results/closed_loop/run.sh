@@ -7,7 +7,7 @@
 # override the defaults.
 # Learned planners use the shipped weights (planner/weights/*.pt); missing ones are skipped. The
 # ensemble ran with WORLDS="sphere_box:120 planes:50" PLANNERS=ffn_ens_trail (eleventh session), then
-# PLANNERS=ffn_ens_stall (twelfth). The int8
+# PLANNERS=ffn_ens_stall (twelfth), then PLANNERS=ffn_ens_hold JOBS=1 (fourteenth). The int8
 # query path of the same weights ran with WORLDS=sphere_box:120 PLANNERS="ffn_int8 rnn_int8 sffn_int8"
 # and WORLDS=planes:50 PLANNERS="ffn_int8 rnn_int8";
 # paired_int8.md pairs each with its float32 planner.

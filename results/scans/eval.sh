@@ -20,7 +20,8 @@
 # then PLANNERS=ffn_ens_trail, then PLANNERS=expert; and WORLDS=bundlefusion_apt0 / WORLDS=sun3d
 # with PLANNERS="ffn_ens_trail ffn_trail" at the default 1000 steps. Twelfth session:
 # WORLDS=bundlefusion_apt0 PLANNERS=ffn_ens_stall, then WORLDS=fr079 STEPS=2000 PER_M=100 RUNS=100
-# PLANNERS=ffn_ens_stall, then WORLDS=sun3d PLANNERS=ffn_ens_stall.
+# PLANNERS=ffn_ens_stall, then WORLDS=sun3d PLANNERS=ffn_ens_stall. Fourteenth session:
+# WORLDS=bundlefusion_apt0 PLANNERS=ffn_ens_hold JOBS=1, then WORLDS=sun3d (fr079 not flown).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 steps="${STEPS:-1000}"; tag=$([ "$steps" = 1000 ] && echo eval || echo "eval$steps")

@@ -3,6 +3,8 @@
 # random protocol, 2000 steps, then the paired table against the baseline.
 #   PLANNERS  default "baseline expert ffn ffn_modes"     RUNS  episodes per kind (test 100, dev 50)
 #             (the eighth session's test split: PLANNERS="baseline ffn expert", then PLANNERS=ffn_mix)
+#             (fourteenth session: DEV=1 RUNS=30 JOBS=1 PLANNERS=ffn_ens_hold, then the test split
+#             with PLANNERS=ffn_ens_hold JOBS=1)
 #   DEV=1     the development split (seeds 500+) instead of the frozen test split (seeds 1000+)
 #   JOBS      worker processes (default: all cores)
 set -euo pipefail
