@@ -24,7 +24,7 @@ def _vec3(name: str, v) -> np.ndarray:
     return a
 
 
-LATER_KEY = "later_neutral"  # the metadata key of sim.configtree.later (tests/test_stall.py checks)
+LATER_KEY = "later_neutral"  # the metadata key of later fields; sim.configtree.later uses it too
 
 
 def later_field(default):

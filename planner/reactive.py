@@ -109,7 +109,7 @@ class RmpPlanner:
             raise RuntimeError(f"{self.name}: call reset() before step()")
         if self.view is not None:
             obs = self.view.view(obs)
-        if self.body_cfg.for_network and self.body_cfg.radius_m > 0:  # every term reads the swept ranges
+        if self.body_cfg.for_network:  # every term reads the swept ranges (as sim.eval.batch)
             obs = dataclasses.replace(obs, ray_distance_m=network_ranges(
                 obs.ray_dirs, obs.ray_distance_m, self.body_cfg, obs.max_range_m))
             ob = obstacle_policy_of(obs, self.obstacle_cfg)

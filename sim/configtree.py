@@ -17,6 +17,8 @@ import typing
 from collections.abc import Iterable
 from pathlib import Path
 
+from planner.base import LATER_KEY
+
 HASH_HEX = 16  # hex digits of the SHA-256 kept as a config's identity
 
 
@@ -29,7 +31,7 @@ def to_dict(cfg) -> dict:
     return json.loads(json.dumps(dataclasses.asdict(cfg), default=str))
 
 
-_LATER = "later_neutral"
+_LATER = LATER_KEY  # one marker for both packages (planner.base.later_field writes it too)
 
 
 def later(default=dataclasses.MISSING, *, default_factory=dataclasses.MISSING, neutral=dataclasses.MISSING):
