@@ -5,7 +5,12 @@ the world spec, the build parameters and the source of the modules that build th
 (``BUILD_SOURCES``), so a changed pipeline never serves a stale scene while an edit to a module that
 only reads scenes (sampling, the CLIs) keeps every cached one. A cached scan loads in seconds.
 
-Scans, OctoMap files and mesh files all get CoACD hulls of their ray meshes for contact.
+Scans, OctoMap files and mesh files all get CoACD hulls of their ray meshes for contact. The hulls
+are lazy: built (or read from the cache entry's ``hulls-<key>.npz``) on the first use of
+``Scene.hulls``, which only contact (the quadrotor, ``mj_spec``) and the hull checks make. Rays and
+the point mass see primitives and ray meshes only (``Scene.model``), so they never wait for CoACD,
+and the hull key (``HULL_SOURCES``, ``DecomposeConfig``) is apart from the world's: a change to the
+decomposition rebuilds hulls, never the world.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import json
 import os
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -41,26 +47,35 @@ _PKG_DIR = Path(__file__).resolve().parent
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A built world: ``world``, its CoACD ``hulls`` (of scan, OctoMap and mesh-file worlds), ``esdf``
-    and MuJoCo model."""
+    """A built world: ``world``, its ``esdf``, the MuJoCo model the rays see and, on first use, the
+    CoACD contact ``hulls`` of scan, OctoMap and mesh-file worlds (``hull_source``: the hulls, or a
+    zero-argument callable that builds or loads them)."""
 
     spec: WorldSpec
     world: World
-    hulls: tuple[TriMesh, ...]
+    hull_source: tuple[TriMesh, ...] | Callable[[], tuple[TriMesh, ...]]
     esdf: Esdf
     cache_path: Path | None = None
     build_s: float = 0.0
     from_cache: bool = False
     field_cfg: FieldConfig = field(default=DEFAULT_FIELD)
 
+    @cached_property
+    def hulls(self) -> tuple[TriMesh, ...]:
+        """The contact hulls (world frame, m), built or loaded on first access (module doc)."""
+        src = self.hull_source
+        return tuple(src() if callable(src) else src)
+
     def mj_spec(self) -> mujoco.MjSpec:
-        """A fresh ``MjSpec`` of the scene, to which a vehicle can be added."""
+        """A fresh ``MjSpec`` of the scene with its contact hulls, to which a vehicle can be added."""
         return build_spec(self.world, self.hulls)
 
     @cached_property
     def model(self) -> mujoco.MjModel:
-        """The compiled scene without a vehicle (for sensing and collision checks)."""
-        return self.mj_spec().compile()
+        """The compiled scene without a vehicle and without contact hulls: the primitives and ray
+        meshes that rays (``RAY_GROUPS``) see and the point mass collides with. Geom ids match
+        ``mj_spec()``'s, whose hulls come after every other geom."""
+        return build_spec(self.world).compile()
 
     def geodesic(self, goal_m) -> GeodesicField:
         """Geodesic field to ``goal_m`` (privileged: expert and training only)."""
@@ -74,7 +89,7 @@ def cache_root() -> Path:
 # The modules whose code shapes a built scene (and so its cache entry), each with the world kinds it
 # builds: "*" every kind, "generated" the generated kinds (``WorldSpec.is_generated``), else
 # ``WorldSpec.kind`` names. Only these are hashed into the cache key (``code_version``): world
-# readers and converters, the scan pipeline, surface, TSDF, CoACD decomposition, the MJCF writer,
+# readers and converters, the scan pipeline, surface, TSDF, the MJCF writer (CoACD: ``HULL_SOURCES``),
 # the fields, the world model and the generators. Editing any other module (``NOT_BUILD_SOURCES``:
 # start/goal sampling, the CLIs, the viewer -- they read built scenes, never shape them) keeps every
 # cached scene. A new module that builds scenes must be listed here (tests/test_scene_cache.py fails
@@ -90,7 +105,6 @@ BUILD_SOURCES = (
     ("generators.py", "generated"),
     ("structured.py", "generated"),   # structured indoor worlds (rooms, corridors, traps)
     ("floorplan.py", "generated"),    # their floor plans
-    ("decompose.py", "scan octomap mesh"),
     ("scans/surface.py", "scan octomap mesh"),
     ("scans/tsdf.py", "scan octomap mesh"),
     ("scans/pipeline.py", "scan octomap"),
@@ -98,6 +112,9 @@ BUILD_SOURCES = (
     ("scans/octomap.py", "octomap"),
     ("scans/meshes.py", "mesh"),
 )
+# The modules that shape the contact hulls alone (keyed apart, ``HullCache``): a change rebuilds the
+# hulls of the worlds that have them, on their next use, and keeps every world.
+HULL_SOURCES = ("decompose.py",)
 NOT_BUILD_SOURCES = ("__init__.py", "scans/__init__.py", "build.py", "show.py", "summary.py", "sampling.py",
                      "hullcheck.py", "halton.py")
 
@@ -139,23 +156,26 @@ def _cache_key(spec: WorldSpec, params: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _save(path: Path, world: World, hulls: tuple[TriMesh, ...], esdf: Esdf, spec: mujoco.MjSpec) -> None:
+def _publish(tmp: Path, path: Path) -> None:
+    """Move the finished ``tmp`` to ``path`` atomically: a killed build never leaves a half-written
+    entry, and where a concurrent build published first its entry is kept."""
+    try:
+        tmp.rename(path)
+    except OSError:
+        if not path.exists():
+            raise
+        shutil.rmtree(tmp) if tmp.is_dir() else tmp.unlink()
+
+
+def _save(path: Path, world: World, esdf: Esdf) -> None:
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     tmp.mkdir(parents=True, exist_ok=True)
     with gzip.open(tmp / "world.json.gz", "wt") as f:
         f.write(world.to_json())
-    hull_arrays = {f"v{i}": h.vertices_m for i, h in enumerate(hulls)}
-    hull_arrays |= {f"f{i}": h.faces for i, h in enumerate(hulls)}
-    np.savez_compressed(tmp / "hulls.npz", n=len(hulls), **hull_arrays)
     np.savez_compressed(tmp / "esdf.npz", origin_m=esdf.grid.origin_m, voxel_m=esdf.grid.voxel_m,
                         distance_m=esdf.distance_m.astype(np.float32))
-    (tmp / "scene.xml").write_text(spec.to_xml())
-    try:
-        tmp.rename(path)  # atomic publish: a killed build never leaves a half-written cache entry
-    except OSError:
-        if not path.is_dir():
-            raise
-        shutil.rmtree(tmp)  # a concurrent build of the same scene published first: keep its entry
+    (tmp / "scene.xml").write_text(build_spec(world).to_xml())  # the scene as rays see it (no hulls)
+    _publish(tmp, path)
 
 
 def _as_stored(esdf: Esdf) -> Esdf:
@@ -163,15 +183,66 @@ def _as_stored(esdf: Esdf) -> Esdf:
     return Esdf(esdf.grid, esdf.distance_m.astype(np.float32).astype(np.float64))
 
 
-def _load(path: Path) -> tuple[World, tuple[TriMesh, ...], Esdf]:
+def _load(path: Path) -> tuple[World, Esdf]:
     with gzip.open(path / "world.json.gz", "rt") as f:
         world = World.from_json(f.read())
-    with np.load(path / "hulls.npz") as z:
-        hulls = tuple(TriMesh(z[f"v{i}"], z[f"f{i}"], f"hull_{i}") for i in range(int(z["n"])))
     with np.load(path / "esdf.npz") as z:
         dist = z["distance_m"].astype(np.float64)
         esdf = Esdf(Grid(z["origin_m"], float(z["voxel_m"]), dist.shape), dist)
-    return world, hulls, esdf
+    return world, esdf
+
+
+def _hulls(meshes: tuple[TriMesh, ...], progress: bool) -> tuple[TriMesh, ...]:
+    """CoACD convex pieces of ``meshes`` (``scenes.decompose``), for contact."""
+    from scenes.decompose import DecomposeConfig, convex_decompose
+
+    return tuple(h for m in meshes for h in convex_decompose(m, DecomposeConfig(), progress=progress))
+
+
+def hull_key() -> str:
+    """Hash of the sources (``HULL_SOURCES``) and the ``DecomposeConfig`` that shape contact hulls."""
+    from scenes.decompose import DecomposeConfig
+
+    h = hashlib.sha256(json.dumps(asdict(DecomposeConfig()), sort_keys=True).encode())
+    for rel in HULL_SOURCES:
+        p = _PKG_DIR / rel
+        h.update(rel.encode())
+        h.update(p.read_bytes() if p.is_file() else b"<absent>")
+    return h.hexdigest()[:12]
+
+
+@dataclass(frozen=True)
+class HullCache:
+    """The ``hull_source`` of a world with meshes: its hulls from ``entry/hulls-<hull_key>.npz``, or
+    CoACD's (saved there when the world is cached; ``entry`` None: not cached). Picklable."""
+
+    world: World
+    mesh_file: bool  # mesh-file worlds decompose ``hull_input`` of their meshes (long edges split)
+    entry: Path | None
+    progress: bool = False
+
+    def __call__(self) -> tuple[TriMesh, ...]:
+        file = None if self.entry is None else self.entry / f"hulls-{hull_key()}.npz"
+        if file is not None and file.is_file():
+            with np.load(file) as z:
+                return tuple(TriMesh(z[f"v{i}"], z[f"f{i}"], f"hull_{i}") for i in range(int(z["n"])))
+        meshes = self.world.meshes
+        if self.mesh_file:
+            from scenes.scans.meshes import hull_input
+
+            meshes = tuple(hull_input(m) for m in meshes)
+        hulls = _hulls(meshes, self.progress)
+        if file is not None and self.entry.is_dir():
+            _save_hulls(file, hulls)
+        return hulls
+
+
+def _save_hulls(file: Path, hulls: tuple[TriMesh, ...]) -> None:
+    tmp = file.with_name(f"{file.stem}.tmp{os.getpid()}.npz")
+    arrays = {f"v{i}": h.vertices_m for i, h in enumerate(hulls)}
+    arrays |= {f"f{i}": h.faces for i, h in enumerate(hulls)}
+    np.savez_compressed(tmp, n=len(hulls), **arrays)
+    _publish(tmp, file)
 
 
 def _mjcf_world(path: Path) -> World:
@@ -205,26 +276,31 @@ def _octomap_world(spec: WorldSpec, data_dir: str | None, progress: bool) -> Wor
                                name=None if spec.path else spec.name)
 
 
-def _build_world(spec: WorldSpec, data_dir, keepout, progress) -> tuple[World, tuple[TriMesh, ...]]:
+def _build_world(spec: WorldSpec, data_dir, keepout, progress) -> World:
     if spec.is_generated:
         start, goal = keepout if keepout else (None, None)
-        return generated_world(spec, start, goal), ()
+        return generated_world(spec, start, goal)
     if spec.kind == "mjcf":
-        return _mjcf_world(Path(spec.path)), ()
+        return _mjcf_world(Path(spec.path))
     if spec.kind == "mesh":
-        from scenes.scans.meshes import hull_input, reconstruct_mesh
+        from scenes.scans.meshes import reconstruct_mesh
 
-        world = reconstruct_mesh(Path(spec.path))
-        return world, _hulls(tuple(hull_input(m) for m in world.meshes), progress)
-    world = _octomap_world(spec, data_dir, progress) if spec.kind == "octomap" else \
+        return reconstruct_mesh(Path(spec.path))
+    return _octomap_world(spec, data_dir, progress) if spec.kind == "octomap" else \
         _scan_world(spec, data_dir, progress)
-    return world, _hulls(world.meshes, progress)
+
+
+def _hull_source(spec: WorldSpec, world: World, entry: Path | None, progress: bool):
+    """Scans, OctoMap and mesh-file worlds get lazy CoACD hulls; generated and MJCF worlds none."""
+    if spec.is_generated or spec.kind == "mjcf" or not world.meshes:
+        return ()
+    return HullCache(world, spec.kind == "mesh", entry, progress)
 
 
 def load_scene(world: str | WorldSpec, data_dir: str | None = None, keepout=None,
                field_cfg: FieldConfig = DEFAULT_FIELD, use_cache: bool = True,
                progress: bool = False) -> Scene:
-    """Build the scene of a world spec, or load it from the cache.
+    """Build the scene of a world spec, or load it from the cache (hulls: on first use, module doc).
 
     ``keepout`` = (start_m, goal_m) applies the paper's rule to generated worlds: obstacles within
     0.5 m of either are skipped. ``data_dir`` (or ``$SCAN_DATA_DIR``) locates raw scans.
@@ -234,12 +310,14 @@ def load_scene(world: str | WorldSpec, data_dir: str | None = None, keepout=None
     params = {"keepout": keep, "field": asdict(field_cfg), "source": source_fingerprint(spec)}
     path = cache_root() / f"{spec.name.replace('/', '_').replace(':', '_')[-60:]}-{_cache_key(spec, params)}"
     t0 = time.perf_counter()
-    if use_cache and path.is_dir():
-        w, hulls, esdf = _load(path)
-        return Scene(spec, w, hulls, esdf, path, time.perf_counter() - t0, True, field_cfg)
-    w, hulls = _build_world(spec, data_dir, keepout, progress)
-    esdf = _as_stored(compute_esdf(w, field_cfg))
-    if use_cache and not path.is_dir():
-        _save(path, w, hulls, esdf, build_spec(w, hulls))
-    return Scene(spec, w, hulls, esdf, path if use_cache else None, time.perf_counter() - t0, False,
-                 field_cfg)
+    cached = use_cache and path.is_dir()
+    if cached:
+        w, esdf = _load(path)
+    else:
+        w = _build_world(spec, data_dir, keepout, progress)
+        esdf = _as_stored(compute_esdf(w, field_cfg))
+        if use_cache:
+            _save(path, w, esdf)
+    entry = path if use_cache else None
+    return Scene(spec, w, _hull_source(spec, w, entry, progress), esdf, entry, time.perf_counter() - t0,
+                 cached, field_cfg)

@@ -134,7 +134,8 @@ def test_mj_ray_agrees_with_trimesh(scenes, name):
 
 def test_hulls_exist_and_collide(scenes):
     for name, (scene, _) in scenes.items():
-        model = scene.model
+        assert not (scene.model.geom_group == GROUP_HULL).any(), name  # rays' model: no hulls
+        model = scene.mj_spec().compile()
         groups = model.geom_group
         n_hull = int((groups == GROUP_HULL).sum())
         assert n_hull == len(scene.hulls) > 0, name

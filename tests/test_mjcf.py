@@ -167,6 +167,7 @@ def test_mesh_file_scene(tmp_path, monkeypatch):
     model = scene.model
     ray_mesh = [g for g in range(model.ngeom) if model.geom_group[g] == GROUP_RAY_MESH]
     assert len(ray_mesh) == 1 and model.geom_contype[ray_mesh[0]] == 0
-    assert len(scene.hulls) > 0 and model.ngeom == 6 + 1 + len(scene.hulls)
+    assert model.ngeom == 6 + 1  # the model rays see; hulls join in mj_spec()
+    assert len(scene.hulls) > 0 and scene.mj_spec().compile().ngeom == 6 + 1 + len(scene.hulls)
     assert scene.esdf(np.zeros((1, 3)))[0] < 0  # the watertight box's inside is occupied
     assert len(scene.world.meshes[0].faces) == 12
