@@ -87,7 +87,7 @@ def path_is_free(esdf: Esdf, path_m: np.ndarray, clearance_m: float, step_m: flo
     return len(path_m) > 1 and bool(esdf(densify(path_m, step_m)).min() >= clearance_m)
 
 
-def _clearance_for(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray, cfg: MapPlanConfig) -> float:
+def clearance_for(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray, cfg: MapPlanConfig) -> float:
     """The configured clearance, lowered to what the start and goal themselves have (> 0)."""
     ends = esdf(np.stack([start_m, goal_m]))
     return float(min(cfg.clearance_m, 0.99 * ends.min())) if ends.min() > 0 else float("nan")
@@ -141,7 +141,7 @@ def plan_rrt_star(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray,
     from ompl import util as ou
 
     t0 = time.perf_counter()
-    clearance = _clearance_for(esdf, start_m, goal_m, cfg)
+    clearance = clearance_for(esdf, start_m, goal_m, cfg)
     if not clearance > 0:
         return MapPlan(np.zeros((0, 3)), False, time.perf_counter() - t0, 0)
     valid, checks = nearest_cell_validity(esdf, clearance)
@@ -193,27 +193,35 @@ def _chomp_obstacle_gradient(esdf: Esdf, xi: np.ndarray, ends: tuple[np.ndarray,
     return speed * (project(grad_c) - c[:, None] * curvature)
 
 
-def plan_chomp(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray,
-               cfg: MapPlanConfig = DEFAULT_MAP_PLAN) -> MapPlan:
-    """CHOMP from the straight line ``start_m`` -> ``goal_m`` (3,); no randomness."""
-    t0 = time.perf_counter()
-    clearance = _clearance_for(esdf, start_m, goal_m, cfg)
-    if not clearance > 0:
-        return MapPlan(np.zeros((0, 3)), False, time.perf_counter() - t0, 0)
+def chomp_iterates(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray, clearance_m: float,
+                   cfg: MapPlanConfig = DEFAULT_MAP_PLAN):
+    """CHOMP's paths (K, 3), start to goal: the straight line with waypoints every
+    ``chomp_spacing_m``, then each covariant update's result, ``chomp_iterations`` in all."""
     n = max(2, math.ceil(np.linalg.norm(goal_m - start_m) / cfg.chomp_spacing_m)) - 1  # interior points
     xi = start_m + np.outer(np.arange(1, n + 1) / (n + 1), goal_m - start_m)
     K = np.eye(n + 1, n, k=-1) * -1.0 + np.eye(n + 1, n)  # rows: x_1 − x_0, ..., x_{n+1} − x_n
     e = np.zeros((n + 1, 3))
     e[0], e[-1] = -start_m, goal_m
     A_inv = np.linalg.inv(K.T @ K)
-    for it in range(cfg.chomp_iterations):
-        path = np.concatenate([start_m[None], xi, goal_m[None]])
-        if path_is_free(esdf, path, clearance, cfg.check_step_m):
-            return MapPlan(path, True, time.perf_counter() - t0, it)
-        grad = (_chomp_obstacle_gradient(esdf, xi, (start_m, goal_m), clearance, cfg.chomp_eps_m)
+    for _ in range(cfg.chomp_iterations):
+        yield np.concatenate([start_m[None], xi, goal_m[None]])
+        grad = (_chomp_obstacle_gradient(esdf, xi, (start_m, goal_m), clearance_m, cfg.chomp_eps_m)
                 + cfg.chomp_smooth * (K.T @ (K @ xi + e)))
         step = A_inv @ grad
         xi = xi - step * (cfg.chomp_step_m / max(np.linalg.norm(step, axis=1).max(), 1e-12))
+
+
+def plan_chomp(esdf: Esdf, start_m: np.ndarray, goal_m: np.ndarray,
+               cfg: MapPlanConfig = DEFAULT_MAP_PLAN) -> MapPlan:
+    """CHOMP from the straight line ``start_m`` -> ``goal_m`` (3,); no randomness. The plan is the
+    first iterate (``chomp_iterates``) with the clearance all along it."""
+    t0 = time.perf_counter()
+    clearance = clearance_for(esdf, start_m, goal_m, cfg)
+    if not clearance > 0:
+        return MapPlan(np.zeros((0, 3)), False, time.perf_counter() - t0, 0)
+    for it, path in enumerate(chomp_iterates(esdf, start_m, goal_m, clearance, cfg)):
+        if path_is_free(esdf, path, clearance, cfg.check_step_m):
+            return MapPlan(path, True, time.perf_counter() - t0, it)
     return MapPlan(np.zeros((0, 3)), False, time.perf_counter() - t0, cfg.chomp_iterations)
 
 

@@ -41,7 +41,12 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # test split 0.81 / 0.70 / 0.85 (ffn_ens_trail +15/-5 pooled, p 0.041); fr079 0.98 (baseline 0.86,
 # +12/-0); bundlefusion_apt0 0.70 (ffn 0.61, +9/-0, p 0.0039; baseline 0.57, +13/-0); sun3d 1.00;
 # sphere_box:120 0.97, planes:50 0.91 (ffn +8/-0 and +12/-0).
-BEST_ORDER = ("ffn_ens_stall", "ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn", "sffn", "baseline")
+# ffn_ens_hold (fourteenth session; the followed mode stays a candidate below the mass floor,
+# StallConfig.hold_followed) is first by the same rule (fifteenth session, once it flew fr079):
+# 74 of 90 development-split successes; test split 0.84 / 0.77 / 0.89 (ffn_ens_stall +15/-1
+# pooled); fr079 0.98 (ffn_ens_stall +0/-0; baseline +12/-0); bundlefusion_apt0 0.77 (baseline
+# +20/-0; ffn +16/-0); sun3d 1.00; sphere_box:120 0.97, planes:50 0.90.
+BEST_ORDER = ("ffn_ens_hold", "ffn_ens_stall", "ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn", "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 
 
