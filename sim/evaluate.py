@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from planner.checkpoint import CheckpointError
+from scenes.registry import parse_world_spec
 from sim.config import add_run_arguments, config_from_args
 from sim.configtree import ConfigError
 from sim.eval.flight import build_planner
@@ -44,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         cfg = config_from_args(args)
+        parse_world_spec(cfg.world.spec)  # an unknown world fails here, before the CSV is opened
         planner = build_planner(cfg.planner)  # a bad checkpoint fails here, once, before any worker starts
         if args.backend == "batch":  # backends (issue 13): what the batch loop cannot fly fails here
             from sim.eval.batch import check_supported

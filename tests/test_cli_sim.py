@@ -220,3 +220,13 @@ def test_evaluate_refuses_rows_of_other_sensor_noise(tmp_path):
     old.write_text("world,planner,episode,outcome,wall_s\nsphere_box:30:0,baseline,0,success,1.0\n")
     (r,) = runner.read_rows(old)
     assert (r["noise_std"], r["n_rays"], r["max_steps"], r["weights"]) == ("0.0", "1024", "1000", "")
+
+
+def test_evaluate_refuses_an_unknown_world_before_writing(tmp_path, capsys):
+    """An unknown world is one line on stderr, exit 2, and no CSV or config file is left behind."""
+    out = tmp_path / "none.csv"
+    assert evaluate.main(["--world", "no_such_world", "--planner", "baseline", "--runs", "1",
+                          "--jobs", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no_such_world" in err and "accepted forms" in err
+    assert list(tmp_path.iterdir()) == []

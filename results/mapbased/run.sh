@@ -7,10 +7,11 @@
 # Resumable: re-running skips done rows. WORLDS, PLANNERS and JOBS override the defaults. CHOMP on the
 # scans was not run (its failed plans time out at 1000 steps of the 14-20 ms scan sensor: an aborted
 # sun3d run flew 24 episodes in 7 min); the scans ran WORLDS="sun3d bundlefusion_apt0" PLANNERS=rrt_star.
-# Fourteenth session: WORLDS=sun3d PLANNERS=chomp JOBS=1 flew the first 27 episodes (stopped for
-# the transfer runs; re-running resumes): every plan failed (no collision-free iterate within the
-# budget; the vehicle hovers to the timeout), 0 of 27 against the paper's 0.65. Not diagnosed yet:
-# the straight-line start crosses walls and unobserved space, which the scan's ESDF counts as occupied.
+# Fourteenth session: WORLDS=sun3d PLANNERS=chomp JOBS=1 flew the first 27 episodes; fifteenth:
+# the rest, and WORLDS=bundlefusion_apt0 PLANNERS=chomp JOBS=1 (sun3d 0.00, bf 0.10; the vehicle
+# hovers to the timeout after a failed plan). Why: chomp_diagnosis.py (chomp_diagnosis_*.md):
+# python results/mapbased/chomp_diagnosis.py WORLD results/mapbased/WORLD_random_chomp_pointmass.csv
+#   --out results/mapbased/chomp_diagnosis_WORLD.md
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 tag_of() { local t="${1/sphere_box:/sb}"; echo "${t/planes:/planes}"; }
