@@ -45,8 +45,10 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # StallConfig.hold_followed) is first by the same rule (fifteenth session, once it flew fr079):
 # 74 of 90 development-split successes; test split 0.84 / 0.77 / 0.89 (ffn_ens_stall +15/-1
 # pooled); fr079 0.98 (ffn_ens_stall +0/-0; baseline +12/-0); bundlefusion_apt0 0.77 (baseline
-# +20/-0; ffn +16/-0); sun3d 1.00; sphere_box:120 0.97, planes:50 0.90.
-BEST_ORDER = ("ffn_ens_hold", "ffn_ens_stall", "ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn", "sffn", "baseline")
+# +20/-0; ffn +16/-0; 0.87 at rmp_dl's 2000 steps, +30/-0); sun3d 1.00; sphere_box:120 0.97,
+# planes:50 0.90.
+BEST_ORDER = ("ffn_ens_hold", "ffn_ens_stall", "ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn", "sffn",
+              "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 
 
