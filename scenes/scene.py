@@ -127,14 +127,19 @@ def build_sources(kind: str) -> tuple[str, ...]:
                  if kinds == "*" or kind in kinds.split() or (generated and "generated" in kinds.split()))
 
 
-def code_version(kind: str = "scan") -> str:
-    """Hash of the sources that build a world of ``kind`` (``build_sources``)."""
-    h = hashlib.sha256()
-    for rel in build_sources(kind):
+def _sources_digest(rels: tuple[str, ...], seed: bytes = b"") -> str:
+    """Hash of ``seed`` and the named sources (paths relative to ``scenes/``; absent ones as such)."""
+    h = hashlib.sha256(seed)
+    for rel in rels:
         p = _PKG_DIR / rel
         h.update(rel.encode())
         h.update(p.read_bytes() if p.is_file() else b"<absent>")
     return h.hexdigest()[:12]
+
+
+def code_version(kind: str = "scan") -> str:
+    """Hash of the sources that build a world of ``kind`` (``build_sources``)."""
+    return _sources_digest(build_sources(kind))
 
 
 def source_fingerprint(spec: WorldSpec) -> str | None:
@@ -203,12 +208,7 @@ def hull_key() -> str:
     """Hash of the sources (``HULL_SOURCES``) and the ``DecomposeConfig`` that shape contact hulls."""
     from scenes.decompose import DecomposeConfig
 
-    h = hashlib.sha256(json.dumps(asdict(DecomposeConfig()), sort_keys=True).encode())
-    for rel in HULL_SOURCES:
-        p = _PKG_DIR / rel
-        h.update(rel.encode())
-        h.update(p.read_bytes() if p.is_file() else b"<absent>")
-    return h.hexdigest()[:12]
+    return _sources_digest(HULL_SOURCES, json.dumps(asdict(DecomposeConfig()), sort_keys=True).encode())
 
 
 @dataclass(frozen=True)

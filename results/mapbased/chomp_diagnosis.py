@@ -39,8 +39,9 @@ def diagnose(world: str, rows: list[dict]) -> list[tuple]:
         g = np.array([float(r[f"goal_{k}"]) for k in "xyz"])
         clear = clearance_for(esdf, s, g, cfg)
         line = float(esdf(densify(np.stack([s, g]), cfg.check_step_m)).min())
-        final, its = -np.inf, cfg.chomp_iterations
-        for k, path in enumerate(chomp_iterates(esdf, s, g, clear, cfg)):
+        final, its = -np.inf, cfg.chomp_iterations if clear > 0 else 0  # no clearance: no iterate
+        iterates = chomp_iterates(esdf, s, g, clear, cfg) if clear > 0 else ()  # as plan_chomp
+        for k, path in enumerate(iterates):
             final = float(esdf(densify(path, cfg.check_step_m)).min())
             if final >= clear:  # plan_chomp's stop: this iterate is the plan
                 its = k
