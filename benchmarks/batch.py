@@ -78,13 +78,15 @@ def _clocks() -> tuple[float, float]:
 
 
 def bench_one(planner_name: str, episodes: list[Episode], steps: int, rays: str = "cpu",
-              device: str = "cpu") -> dict:
-    """Steps/s of the per-episode loop and the batch over ``episodes``; the batch's phase split."""
+              device: str = "cpu", loop_n: int | None = None) -> dict:
+    """Steps/s of the per-episode loop (over the first ``loop_n`` episodes, default all: its rate
+    does not depend on B) and of the batch over ``episodes``; the batch's phase split."""
     cfg = resolve_config([("world.spec", episodes[0].scene.spec.name), ("planner.name", planner_name),
                           ("loop.max_steps", str(steps))])
     planner = build_planner(cfg.planner)
     w0, c0 = _clocks()
-    loop_steps = sum(fly(replace(cfg, episode=ep.index), ep, planner=planner).steps for ep in episodes)
+    loop_steps = sum(fly(replace(cfg, episode=ep.index), ep, planner=planner).steps
+                     for ep in episodes[:loop_n])
     w1, c1 = _clocks()
     batch = TimedLockstep(cfg, episodes, planner, ray_backend(rays, device), device=TORCH_DEVICES[device])
     batch_steps = sum(r.steps for r in batch.run())
@@ -102,6 +104,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", nargs="+", type=int, default=[1, 8, 32])
     ap.add_argument("--steps", type=int, default=200, help="planner steps per episode at most")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--loop-episodes", type=int, default=None,
+                    help="episodes the per-episode loop flies for its rate (default: all B)")
     ap.add_argument("--ray-backend", choices=RAY_BACKENDS, default="cpu", help="the batch loop's rays")
     ap.add_argument("--device", choices=tuple(TORCH_DEVICES), default="cpu",
                     help="where warp rays are cast and the batch loop's network runs")
@@ -115,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{'sense':>6} {'plan':>6} {'act':>6}")
     for name in args.planners:
         for b in args.sizes:
-            r = bench_one(name, episodes[:b], args.steps, args.ray_backend, args.device)
+            r = bench_one(name, episodes[:b], args.steps, args.ray_backend, args.device, args.loop_episodes)
             s = r["split_ms"]
             print(f"{name:9} {b:3d} {r['loop_wall']:8.0f} ({r['loop_cpu']:6.0f})  "
                   f"{r['batch_wall']:8.0f} ({r['batch_cpu']:6.0f})  {r['batch_cpu'] / r['loop_cpu']:6.2f}  "
