@@ -207,3 +207,25 @@ def test_score_reports_the_validation_metrics_training_logged(tmp_path, capsys):
         assert got[key] == pytest.approx(hist[-1][key], rel=1e-5), key
     with pytest.raises(SystemExit):
         main(["--data", str(tmp_path / "data")])           # neither --out nor --score
+
+
+def test_body_radius_rays_are_the_swept_sphere_ranges_and_keep_old_hashes():
+    """``DatasetConfig.body_radius_m``: the stored rays are the ranges a sphere of that radius can
+    travel (``planner.sweep``), analytically d - R - r towards a lone sphere; 0 keeps old hashes."""
+    from planner.sweep import swept_sphere_ranges
+    from scenes.mjcf import compile_world
+    from scenes.world import Sphere, World
+    from sim.sensing.rays import RaySensor, SensorConfig
+    from training.worlds import world_rays
+
+    world = World("lone", (0.0, 0.0, 0.0), (10.0, 10.0, 10.0), (Sphere((5.0, 5.0, 5.0), 1.0),))
+    model, pos = compile_world(world), np.array([[2.0, 5.0, 5.0], [5.0, 2.5, 5.0]])
+    point, body = ds.DatasetConfig(), ds.DatasetConfig(body_radius_m=0.1)
+    raw, swept = world_rays(model, pos, point), world_rays(model, pos, body)
+    dirs = RaySensor(model, SensorConfig()).read(pos[0]).dirs
+    assert np.array_equal(swept[0], swept_sphere_ranges(dirs, raw[0], 0.1, point.max_range_m))
+    hit = raw < point.max_range_m   # the body touches a hit point by the time its centre is r short of it
+    assert np.all(swept[hit] <= raw[hit] - 0.1 + 1e-9) and np.all(swept <= raw + 1e-12)
+    # the nearest obstacle point of the inflated sphere lies at (centre distance) - R - r
+    np.testing.assert_allclose(swept.min(axis=1), [3.0 - 1.0 - 0.1, 2.5 - 1.0 - 0.1], atol=0.02)
+    assert "body_radius_m" not in point.to_dict() and body.to_dict()["body_radius_m"] == 0.1

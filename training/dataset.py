@@ -101,6 +101,10 @@ class DatasetConfig:
     goal_attempts: int = 3                             # goals tried before a world is rejected
     near_goal_m: float = 0.2                           # 2 voxels: label = unit goal vector inside
     inflation_m: float = 0.0                           # geodesic obstacle inflation (dense.yml: 0)
+    # Rays as a sphere of this radius sweeps them (planner.sweep.swept_sphere_ranges), the input a
+    # planner with BodyConfig(radius_m, for_network=True) hands its network: with inflation_m = the
+    # radius, the configuration-space set rmp_dl's dense_inflated.yml trains on (InflationCycler).
+    body_radius_m: float = 0.0                         # 0: the sensor's ranges (sixteenth session)
     clearance_saturation_m: float = 0.5                # = scenes.fields.ClearanceFieldConfig defaults
     clearance_min_speed: float = 0.1
     n_rays: int = N_RAYS                               # Halton rays
@@ -148,7 +152,12 @@ class DatasetConfig:
         return ClearanceFieldConfig(self.clearance_saturation_m, self.clearance_min_speed)
 
     def to_dict(self) -> dict:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        """The config as the manifest and the dataset hash hold it; ``body_radius_m`` only when
+        set, so that every set built before it keeps its hash."""
+        d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        if not d["body_radius_m"]:
+            del d["body_radius_m"]
+        return d
 
 
 # ---------------------------------------------------------------------------------------------
@@ -441,6 +450,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
     p.add_argument("--samples-per-world", type=int, default=d.samples_per_world)
     p.add_argument("--inflation", type=float, default=d.inflation_m, help="geodesic inflation (m)")
+    p.add_argument("--body-radius", type=float, default=d.body_radius_m,
+                   help="rays as a sphere of this radius (m) sweeps them (planner.sweep)")
     p.add_argument("--clearance-saturation", type=float, default=d.clearance_saturation_m,
                    help="clearance label: ESDF (m) at which the speed reaches 1")
     p.add_argument("--clearance-min-speed", type=float, default=d.clearance_min_speed,
@@ -461,6 +472,7 @@ def config_from_args(a: argparse.Namespace) -> DatasetConfig:
     counts = {f"{k}_counts": tuple(getattr(a, f"{k}_counts")) for k in ALL_KINDS}
     return DatasetConfig(seeds=a.seeds, structured_seeds=a.structured_seeds, kinds=tuple(a.kinds),
                          samples_per_world=a.samples_per_world, inflation_m=a.inflation,
+                         body_radius_m=a.body_radius,
                          clearance_saturation_m=a.clearance_saturation,
                          clearance_min_speed=a.clearance_min_speed, ray_dtype=a.ray_dtype,
                          val_fraction=a.val_fraction, **counts)

@@ -172,8 +172,12 @@ def clearance_labels(p: PreparedWorld, pts: np.ndarray, geodesic: np.ndarray,
 
 
 def world_rays(model, positions_m: np.ndarray, cfg: DatasetConfig) -> np.ndarray:
-    """Ray distances (K, n) in metres from the CPU ``RaySensor`` at each position (K, 3)."""
+    """Ray distances (K, n) in metres from the CPU ``RaySensor`` at each position (K, 3); with
+    ``cfg.body_radius_m`` > 0 the ranges a sphere of that radius can travel (``planner.sweep``)."""
+    from planner.sweep import swept_sphere_ranges
     from sim.sensing.rays import RaySensor, SensorConfig
 
     sensor = RaySensor(model, SensorConfig(n_rays=cfg.n_rays, max_range_m=cfg.max_range_m))
-    return np.stack([np.asarray(sensor.read(x).distance_m, np.float64) for x in positions_m])
+    return np.stack([swept_sphere_ranges(r.dirs, np.asarray(r.distance_m, np.float64), cfg.body_radius_m,
+                                         cfg.max_range_m)
+                     for r in map(sensor.read, positions_m)])
