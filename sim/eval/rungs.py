@@ -96,6 +96,8 @@ BODY = (("planner.body.radius_m", 0.1),)  # the quadrotor's collision sphere (pl
 PREDICT = (("loop.predict_latency", True),)  # latency compensation (sim.loop.Senses.predict)
 NET = (("planner.body.for_network", True),)  # the direction source reads the swept ranges too
 LEVERS = [
+    Rung("point+body", "lever", "the paper's point mass; the obstacle policies keep the 0.1 m body "
+         "clear (the body lever's own point-mass result)", BODY),
     Rung("full+radius", "lever", "full realism, rays read clearance to the 0.1 m body",
          FULL + (("sensor.robot_radius_m", 0.1),)),
     Rung("full+margin", "lever", "full realism, rays read clearance to a 0.2 m margin",
