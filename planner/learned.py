@@ -118,8 +118,8 @@ def _register(name: str, engine: str, decode: DecodeConfig = DEFAULT_DECODE, arc
               trail: TrailConfig = DEFAULT_TRAIL, stall: StallConfig = DEFAULT_STALL) -> None:
     """Planner ``name`` (float32), ``name_int8``, ``name_modes``, ``name_trail`` or ``name_stall``:
     the same shipped weights (same identity), another query path or decoding."""
-    register(planner_label(name, engine, decode, trail, stall), available=lambda: weights_path(name).is_file(),
-             identity=lambda: weights_id(name))(
+    register(planner_label(name, engine, decode, trail, stall),
+             available=lambda: weights_path(name).is_file(), identity=lambda: weights_id(name))(
         functools.partial(learned_planner, name, engine=engine, decode=decode, arch=arch or name,
                           trail=trail, stall=stall))
 
@@ -135,7 +135,8 @@ def ensemble_planner(names: tuple[str, ...], decode: DecodeConfig = DEFAULT_DECO
     if threads is not None:
         limit_threads(threads)
     models = [load_model(weights_path(n), expect_arch="ffn")[0] for n in names]
-    source = LearnedDirection(models[0], decode, "numpy", memory, trail, members=tuple(models[1:]), stall=stall)
+    source = LearnedDirection(models[0], decode, "numpy", memory, trail, members=tuple(models[1:]),
+                              stall=stall)
     return RmpPlanner(planner_label(label, "numpy", decode, trail, stall), source,
                       obstacle=obstacle, goal=goal, rmp=rmp, memory=memory, body=body)
 
@@ -157,7 +158,9 @@ def _register_ensemble(label: str, names: tuple[str, ...], decode: DecodeConfig 
 # Other shipped weights of the same architectures, each its own planner (and ``<name>_modes``), so
 # that old and new weights fly the same episodes and pair episode by episode: name -> architecture.
 NAMED_WEIGHTS = {"ffn_ft": "ffn", "ffn_ftc": "ffn", "ffn_mix": "ffn", "ffn_bgeo": "ffn", "ffn_bclr": "ffn",
-                 "ffn_op": "ffn", "rnn_mix": "rnn"}
+                 "ffn_op": "ffn", "rnn_mix": "rnn",
+                 "ffn_body": "ffn"}   # trained on the 0.1 m body's configuration space: fly it with
+                                      # planner.body radius_m 0.1, for_network (rungs *+body+net)
 
 for _name in ARCHS:
     _register(_name, "numpy")

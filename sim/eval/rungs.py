@@ -110,6 +110,8 @@ LEVERS = [
          "as +body, the planner plans from the state its pending command leads to", FULL + BODY + PREDICT),
     Rung("full+body+predict+envelope", "lever", "as +predict, the reference flies the command held to "
          "the thrust envelope", FULL + BODY + PREDICT + (("vehicle.params.accel_envelope", True),)),
+    Rung("point+body+net", "lever", "as point+body, the network reads the swept-sphere ranges too",
+         BODY + NET),
     Rung("radius+body+net", "lever", "as radius+body, the network reads the swept-sphere ranges too",
          DYNAMICS[1].overrides + BODY + NET),
     Rung("full+body+predict+net", "lever", "as full+body+predict, the network reads the swept-sphere "
