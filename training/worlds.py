@@ -126,13 +126,25 @@ def goal_bounds(job: WorldJob, cfg: DatasetConfig) -> tuple[np.ndarray, np.ndarr
 def prepare_world(job: WorldJob, cfg: DatasetConfig, goal: np.ndarray) -> PreparedWorld:
     """Generate the world with a keep-out around ``goal`` (3,) m; ESDF and geodesic field.
     Raises ValueError if a structured generator cannot keep the goal free."""
-    from scenes.fields import compute_esdf, compute_geodesic, reachable_fraction
+    from scenes.fields import compute_esdf, compute_geodesic
     from scenes.generators import generate
 
     world = generate(job.kind, job.n, world_seed(job), goal_m=goal)
     esdf = compute_esdf(world, cfg.field)
     geo = compute_geodesic(esdf, goal, cfg.field)
-    return PreparedWorld(world, esdf, geo, goal, reachable_fraction(esdf, geo))
+    return PreparedWorld(world, esdf, geo, goal, _reachable(esdf, geo, cfg))
+
+
+def _reachable(esdf, geo, cfg: DatasetConfig) -> float:
+    """``scenes.fields.reachable_fraction``; a body-aware set (``body_radius_m`` > 0, rmp_dl's
+    inflated worlds) counts free space as the body's centre sees it: the cells the inflated field
+    does not block, so that the inflation's shell is not counted as unreachable free space."""
+    from scenes.fields import geodesic_blocked, reachable_fraction
+
+    if cfg.body_radius_m <= 0:
+        return reachable_fraction(esdf, geo)
+    free = ~geodesic_blocked(esdf, cfg.field)
+    return float((geo.reachable & free).sum() / max(free.sum(), 1))
 
 
 def with_clearance(p: PreparedWorld, cfg: DatasetConfig) -> PreparedWorld:
