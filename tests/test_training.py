@@ -229,3 +229,23 @@ def test_body_radius_rays_are_the_swept_sphere_ranges_and_keep_old_hashes():
     # the nearest obstacle point of the inflated sphere lies at (centre distance) - R - r
     np.testing.assert_allclose(swept.min(axis=1), [3.0 - 1.0 - 0.1, 2.5 - 1.0 - 0.1], atol=0.02)
     assert "body_radius_m" not in point.to_dict() and body.to_dict()["body_radius_m"] == 0.1
+
+
+def test_a_body_aware_set_counts_the_inflated_shell_as_occupied():
+    """Reachable fraction of a lone sphere's walled world: every free cell reaches the goal, but under
+    the point's rule the inflation's shell counts as unreachable free space (analytic volumes)."""
+    from scenes.fields import compute_esdf, compute_geodesic, reachable_fraction
+    from scenes.world import Sphere, World
+    from training.worlds import _reachable
+
+    world = World("lone", (0.0, 0.0, 0.0), (4.0, 4.0, 4.0), (Sphere((2.0, 2.0, 2.0), 0.8),))
+    cfg = ds.DatasetConfig(inflation_m=0.2, body_radius_m=0.2)
+    esdf = compute_esdf(world, cfg.field)
+    geo = compute_geodesic(esdf, np.array([0.5, 0.5, 0.5]), cfg.field)
+    assert _reachable(esdf, geo, cfg) == pytest.approx(1.0, abs=1e-3)
+    def free_m3(grow_m):  # the world's walls bound it too: the cube shrunk, the ball grown
+        return (4.0 - 2 * grow_m) ** 3 - 4 / 3 * np.pi * (0.8 + grow_m) ** 3
+    closure = cfg.field.surface_closure_vox * cfg.field.voxel_m
+    expected = free_m3(closure + 0.2) / free_m3(closure)   # 0.670: the shell is a third of it
+    assert reachable_fraction(esdf, geo) == pytest.approx(expected, abs=0.01)
+    assert _reachable(esdf, geo, ds.DatasetConfig(inflation_m=0.2)) == reachable_fraction(esdf, geo)
