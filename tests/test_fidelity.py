@@ -445,3 +445,25 @@ def test_unseen_directions_read_as_near_obstacles_until_seen():
     assert later[i] == 10.0 and later[j] == 10.0 and np.sum(later == 1.0) == 1022   # ahead still seen
     gone = mem.ranges(Obs([0.1, 0, 0], [0.1, 0, 0], behind, [10.0], 1.6))
     assert gone[i] == 1.0                                                     # seen too long ago
+
+
+def test_paired_files_pairs_two_folders_episode_by_episode(tmp_path):
+    """Hand-counted: 4 common episodes, ref solves 0,1,2 and this 1,2,3 -> +0 [lost 1, gained 1];
+    a common episode with another goal is refused."""
+    from sim.eval.fidelity import EPISODE_KEYS, paired_files
+
+    def write(name, outcomes, goal_x=9.0):
+        path = tmp_path / name
+        head = ["episode", *EPISODE_KEYS, "outcome", "wall_s"]   # read_rows keeps complete rows
+        lines = [",".join(head)] + [",".join([str(i), "1", "1", "1", str(goal_x), "9", "9", o, "1.0"])
+                                    for i, o in enumerate(outcomes)]
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+    mine = write("a.csv", ["collision", "success", "success", "success", "success"])
+    ref = write("b.csv", ["success", "success", "success", "timeout"])
+    p = paired_files(mine, ref)
+    assert (p["n"], p["lost"], p["gained"], p["delta"]) == (4, 1, 1, 0.0)
+    assert p["rate"] == (0.75, 0.75) and p["collisions"] == (1, 0) and p["p"] == 1.0
+    with pytest.raises(ValueError, match="different episodes"):
+        paired_files(mine, write("c.csv", ["success"], goal_x=8.0))

@@ -17,18 +17,10 @@ t0=$(date +%s)
 while [ ! -f "$ready" ] && [ $(( $(date +%s) - t0 )) -lt "${WARP_WAIT_S:-300}" ]; do sleep 5; done
 [ -f "$ready" ] || echo "no $ready after ${WARP_WAIT_S:-300} s: MJX and Warp benchmarks will fail"
 echo "stage bench $(date +%T)"
-{ nvidia-smi --query-gpu=name,memory.total --format=csv,noheader; nproc
-  python -m benchmarks.network --device cuda --nets ffn sffn rnn --sizes 1 256 4096 16384 65536 \
-    --dtypes float32 bfloat16 --reps 20
-  XLA_PYTHON_CLIENT_PREALLOCATE=false python -m benchmarks.sensor --reads 20 --batch 4096 --world sb120
-  python -m benchmarks.batch --planners baseline ffn --sizes 256 1024 --steps 30 --loop-episodes 16 --device gpu
-} > "$OUT/bench.out" 2>&1
+bash training/gpu_benchmarks.sh > "$OUT/bench.out" 2>&1
 echo "stage warp $(date +%T)"
 if python -c "import mujoco_warp" 2>/dev/null; then
-  { python -m benchmarks.sensor --reads 5 --batch 4096 --world sb120 bundlefusion_apt0 --no-mjx --warp gpu
-    python -m benchmarks.batch --planners baseline ffn --sizes 256 1024 4096 16384 --steps 30 \
-      --loop-episodes 16 --ray-backend warp --device gpu
-  } > "$OUT/bench_warp.out" 2>&1
+  WARP=1 bash training/gpu_benchmarks.sh > "$OUT/bench_warp.out" 2>&1
 else
   echo "no MuJoCo Warp here: its benchmarks skipped"
 fi

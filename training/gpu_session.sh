@@ -14,12 +14,7 @@ export TRAIN_S="${TRAIN_S:-360}" BATCH="${BATCH:-1024}" EPOCHS=300 SAMPLES=51200
 mkdir -p "$OUT"
 if [ "${BENCH:-1}" = 1 ]; then
   echo "stage bench $(date +%T)"
-  { nvidia-smi --query-gpu=name,memory.total --format=csv,noheader; nproc
-    python -m benchmarks.network --device cuda --nets ffn sffn rnn --sizes 1 256 4096 16384 65536 \
-      --dtypes float32 bfloat16 --reps 20
-    XLA_PYTHON_CLIENT_PREALLOCATE=false python -m benchmarks.sensor --reads 20 --batch 4096 --world sb120
-    python -m benchmarks.batch --planners baseline ffn --sizes 256 1024 --steps 30 --device gpu
-  } > "$OUT/bench.out" 2>&1
+  bash training/gpu_benchmarks.sh > "$OUT/bench.out" 2>&1
 fi
 echo "stage data $(date +%T)"
 STAGES=data bash training/pipeline.sh || exit 1

@@ -8,29 +8,16 @@
 # then the plot and table per kind (`python -m sim.report density`).
 #   KINDS (sphere_box planes), PLANNERS (baseline expert ffn sffn rnn), RUNS (100), JOBS (2),
 #   BACKEND (loop | batch), BATCH_SIZE (16), RAY_BACKEND (cpu | warp), DEVICE (cpu | gpu),
-#   COUNTS (override the densities), REPORT (1: draw the figures at the end)
+#   COUNTS (override the densities), REPORT (1: draw the figures at the end). The loop itself is
+#   results/density/run.sh's, pointed at results/paper_scale/fig9.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-RUNS="${RUNS:-100}" JOBS="${JOBS:-2}" BACKEND="${BACKEND:-loop}"
-out=results/paper_scale/fig9
-mkdir -p "$out"
-extra=()
-[ "$BACKEND" = batch ] && extra=(--batch-size "${BATCH_SIZE:-16}" --ray-backend "${RAY_BACKEND:-cpu}"
-                                  --device "${DEVICE:-cpu}")
 for kind in ${KINDS:-sphere_box planes}; do
   case "$kind" in
     sphere_box) counts="$(seq -s ' ' 0 10 200)" ;;
     planes) counts="$(seq -s ' ' 0 5 100)" ;;
     *) echo "KINDS: sphere_box or planes, got $kind" >&2; exit 2 ;;
   esac
-  for p in ${PLANNERS:-baseline expert ffn sffn rnn}; do
-    for n in ${COUNTS:-$counts}; do
-      python -m sim.evaluate --max-steps 1000 --world "$kind:$n" --planner "$p" --protocol fixed \
-        --runs "$RUNS" --jobs "$JOBS" --backend "$BACKEND" "${extra[@]}" \
-        --out "$out/${kind}_${n}_fixed_${p}.csv"
-    done
-  done
-  if [ "${REPORT:-1}" = 1 ]; then
-    python -m sim.report density "$out/${kind}"_*_fixed_*.csv --out "$out/${kind}_success_vs_density.png"
-  fi
+  KIND="$kind" COUNTS="${COUNTS:-$counts}" RUNS="${RUNS:-100}" OUT_DIR=results/paper_scale/fig9 \
+    PLANNERS="${PLANNERS:-baseline expert ffn sffn rnn}" bash results/density/run.sh
 done

@@ -93,6 +93,25 @@ def paired_delta(rows: dict[int, dict], ref: dict[int, dict]) -> dict:
             "p": mcnemar_exact(gained, lost)}
 
 
+EPISODE_KEYS = ("start_x", "start_y", "start_z", "goal_x", "goal_y", "goal_z")
+
+
+def paired_files(path: Path, ref_path: Path) -> dict:
+    """``paired_delta`` of two cell CSVs (m) from any folders or planners over their common episodes,
+    with each side's success rate and collisions there (``rate``, ``collisions``: (this, ref)).
+    ValueError if a common episode has another start or goal in the two files."""
+    a = {int(r["episode"]): r for r in read_rows(path)}
+    b = {int(r["episode"]): r for r in read_rows(ref_path)}
+    common = sorted(set(a) & set(b))
+    if any(abs(float(a[i][k]) - float(b[i][k])) > 1e-9 for i in common for k in EPISODE_KEYS):
+        raise ValueError(f"{path} and {ref_path} fly different episodes")
+    out = paired_delta({i: a[i] for i in common}, {i: b[i] for i in common})
+    share = [[r[i]["outcome"] for i in common] for r in (a, b)]
+    out["rate"] = tuple(o.count("success") / max(len(common), 1) for o in share)
+    out["collisions"] = tuple(o.count("collision") for o in share)
+    return out
+
+
 def cell_summary(rows: list[dict], paper_rows: list[dict]) -> dict:
     """One cell's figures (module doc)."""
     n = len(rows)
