@@ -254,13 +254,6 @@ def _mjcf_world(path: Path) -> World:
     return world_from_model(model, str(path))
 
 
-def _hulls(meshes: tuple[TriMesh, ...], progress: bool) -> tuple[TriMesh, ...]:
-    """CoACD convex pieces of ``meshes`` (``scenes.decompose``), for contact."""
-    from scenes.decompose import DecomposeConfig, convex_decompose
-
-    return tuple(h for m in meshes for h in convex_decompose(m, DecomposeConfig(), progress=progress))
-
-
 def _scan_world(spec: WorldSpec, data_dir: str | None, progress: bool) -> World:
     from scenes.scans.pipeline import SCAN_WORLDS, ScanConfig, reconstruct_scan, resolve_data_dir
 
