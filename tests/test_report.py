@@ -108,6 +108,9 @@ def test_density_pairs_each_planner_with_the_reference_at_the_same_count(tmp_pat
     assert "| ffn (sphere_box) | 50 | 3 | 1.00 [0.44, 1.00] | 3 | +1 / −0 | 1 |" in rows
     assert "| ffn (sphere_box) | 80 | 3 | 0.67 [0.21, 0.94] | 3 | +2 / −0 | 0.5 |" in rows
     assert "| baseline (sphere_box) | 80 | 3 | 0.00 [0.00, 0.56] | – | – | – |" in rows
+    # pooled over both counts (Fig. 9's legend figure): ffn 5 of 6, only-ffn episodes 50:2, 80:1, 80:2
+    assert "| ffn (sphere_box) | 2 | 6 | 0.833 [0.436, 0.970] | 6 | +3 / −0 | 0.25 |" in rows
+    assert "| baseline (sphere_box) | 2 | 6 | 0.333 [0.097, 0.700] | – | – | – |" in rows
 
 
 def test_compare_reports_slowest_query_and_each_planners_memory(tmp_path, scene_cache):

@@ -186,9 +186,31 @@ def _sweep_row(name: str, q: SweepPoint, other: SweepPoint | None) -> str:
             f"{_paired_cells(q.episodes, other and other.episodes)} |")
 
 
+def _pooled(pts: list[SweepPoint]) -> dict:
+    return success_summary([r for q in pts for r in q.episodes.values()])
+
+
+def pooled_rows(series: dict[str, list[SweepPoint]], ref: str) -> list[str]:
+    """Markdown rows, one per series: every point's episodes pooled (the overall success rate the
+    paper prints in Fig. 9's legend), paired with the ``ref`` planner's series of the same family
+    over the (x, episode) pairs both flew."""
+    rows = []
+    for name, pts in series.items():
+        s = _pooled(pts)
+        lo, hi = s["success_ci95"]
+        ref_name = name.replace(f"{pts[0].planner} (", f"{ref} (", 1)
+        other = None if ref_name == name or ref_name not in series else \
+            {(q.x, i): r for q in series[ref_name] for i, r in q.episodes.items()}
+        mine = {(q.x, i): r for q in pts for i, r in q.episodes.items()}
+        rows.append(f"| {name} | {len(pts)} | {s['episodes']} | {s['success_rate']:.3f} [{lo:.3f}, {hi:.3f}] | "
+                    f"{_paired_cells(mine, other)} |")
+    return rows
+
+
 def sweep_plot(csvs: list[Path], out: Path, kind: str, ref: str = "baseline") -> None:
-    """Success against the sweep's x, one line per series with 95% intervals; ``out``.md beside it
-    tabulates the points, each paired as ``SweepAxis.paired_with`` says."""
+    """Success against the sweep's x, one line per series with 95% intervals (the legend gives its
+    pooled rate); ``out``.md beside it tabulates the points, each paired as
+    ``SweepAxis.paired_with`` says, then each series pooled over its points (``pooled_rows``)."""
     axis = SWEEPS[kind]
     series = sweep_series(csvs, axis)
     against = f"{ref} at the same {kind}" if axis.paired_with == "ref" else f"the lowest {kind}"
@@ -200,8 +222,13 @@ def sweep_plot(csvs: list[Path], out: Path, kind: str, ref: str = "baseline") ->
         # clipped at 0: at a rate of 1 (or 0) the Wilson bound can land an ulp inside the rate
         lo = [max(0.0, q.summary["success_rate"] - q.summary["success_ci95"][0]) for q in pts]
         hi = [max(0.0, q.summary["success_ci95"][1] - q.summary["success_rate"]) for q in pts]
-        ax.errorbar([q.x for q in pts], rate, yerr=[lo, hi], marker="o", capsize=3, label=name)
+        ax.errorbar([q.x for q in pts], rate, yerr=[lo, hi], marker="o", capsize=3,
+                    label=f"{name}: {_pooled(pts)['success_rate']:.2f}")
         md += [_sweep_row(name, q, _partner(series, name, q, axis, ref)) for q in pts]
+    md += ["", f"Pooled over every {kind} of the series (paired with {ref}'s series over the "
+           f"({kind}, episode) pairs both flew):", "",
+           f"| series | {kind} points | episodes | success [95% CI] | paired episodes | "
+           "only here / only there | McNemar p |", "|---|---|---|---|---|---|---|", *pooled_rows(series, ref)]
     ax.set_xlabel(axis.xlabel)
     ax.set_ylabel(axis.ylabel)
     ax.set_ylim(0, 1.02)
