@@ -202,8 +202,8 @@ def pooled_rows(series: dict[str, list[SweepPoint]], ref: str) -> list[str]:
         other = None if ref_name == name or ref_name not in series else \
             {(q.x, i): r for q in series[ref_name] for i, r in q.episodes.items()}
         mine = {(q.x, i): r for q in pts for i, r in q.episodes.items()}
-        rows.append(f"| {name} | {len(pts)} | {s['episodes']} | {s['success_rate']:.3f} [{lo:.3f}, {hi:.3f}] | "
-                    f"{_paired_cells(mine, other)} |")
+        rows.append(f"| {name} | {len(pts)} | {s['episodes']} | {s['success_rate']:.3f} "
+                    f"[{lo:.3f}, {hi:.3f}] | {_paired_cells(mine, other)} |")
     return rows
 
 
