@@ -289,7 +289,9 @@ class StraightLineDirection:
 
     def direction(self, obs: Observation, goal_m: np.ndarray) -> tuple[np.ndarray, tuple[PlanOutput, ...]]:
         rel = goal_m - obs.position_m
-        n = float(np.sqrt(rel @ rel))
+        # summed term by term, not by ``rel @ rel`` (BLAS may fuse or reorder it): the batch loop's
+        # ``sim.eval.batch.straight_line_batch`` sums in this order and must match to the bit
+        n = float(np.sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]))
         return (rel / n if n > 1e-12 else np.zeros(3)), ()
 
     def memory_bytes(self) -> int:
