@@ -175,8 +175,14 @@ def _partner(series: dict[str, list[SweepPoint]], name: str, pt: SweepPoint, axi
     if axis.paired_with == "lowest":
         first = series[name][0]
         return None if first is pt else first
-    ref_name = name.replace(f"{pt.planner} (", f"{ref} (", 1)
-    return None if ref_name == name else next((q for q in series.get(ref_name, ()) if q.x == pt.x), None)
+    ref_name = _ref_series(name, pt.planner, ref)
+    return None if ref_name is None else next((q for q in series.get(ref_name, ()) if q.x == pt.x), None)
+
+
+def _ref_series(name: str, planner: str, ref: str) -> str | None:
+    """The name of the ``ref`` planner's series of the same family as ``name``; None for ref itself."""
+    ref_name = name.replace(f"{planner} (", f"{ref} (", 1)
+    return None if ref_name == name else ref_name
 
 
 def _sweep_row(name: str, q: SweepPoint, other: SweepPoint | None) -> str:
@@ -186,8 +192,13 @@ def _sweep_row(name: str, q: SweepPoint, other: SweepPoint | None) -> str:
             f"{_paired_cells(q.episodes, other and other.episodes)} |")
 
 
+def _by_x(pts: list[SweepPoint]) -> dict[tuple[float, int], dict]:
+    """Every point's episodes keyed (x, episode index)."""
+    return {(q.x, i): r for q in pts for i, r in q.episodes.items()}
+
+
 def _pooled(pts: list[SweepPoint]) -> dict:
-    return success_summary([r for q in pts for r in q.episodes.values()])
+    return success_summary(list(_by_x(pts).values()))
 
 
 def pooled_rows(series: dict[str, list[SweepPoint]], ref: str) -> list[str]:
@@ -198,12 +209,10 @@ def pooled_rows(series: dict[str, list[SweepPoint]], ref: str) -> list[str]:
     for name, pts in series.items():
         s = _pooled(pts)
         lo, hi = s["success_ci95"]
-        ref_name = name.replace(f"{pts[0].planner} (", f"{ref} (", 1)
-        other = None if ref_name == name or ref_name not in series else \
-            {(q.x, i): r for q in series[ref_name] for i, r in q.episodes.items()}
-        mine = {(q.x, i): r for q in pts for i, r in q.episodes.items()}
+        ref_name = _ref_series(name, pts[0].planner, ref)
+        other = _by_x(series[ref_name]) if ref_name in series else None
         rows.append(f"| {name} | {len(pts)} | {s['episodes']} | {s['success_rate']:.3f} "
-                    f"[{lo:.3f}, {hi:.3f}] | {_paired_cells(mine, other)} |")
+                    f"[{lo:.3f}, {hi:.3f}] | {_paired_cells(_by_x(pts), other)} |")
     return rows
 
 
