@@ -3,6 +3,7 @@
     python -m benchmarks.batch                                   # sb120, baseline and ffn, B = 1, 8, 32
     python -m benchmarks.batch --planners baseline --sizes 1 8 --steps 100
     python -m benchmarks.batch --ray-backend warp --device gpu --sizes 32 1024   # MuJoCo Warp rays, GPU net
+    python -m benchmarks.batch --ray-backend warp --device gpu --rmp torch   # ... and the plan on the GPU
 
 Figures only. For each planner and batch size B: B episodes of one sphere_box:120 world (start/goal
 pairs drawn by protocol (b)'s geometric rules from ``episode_rng(seed, i)``; reachability is not
@@ -40,6 +41,7 @@ from scenes.scene import load_scene  # noqa: E402
 from sim.config import resolve_config  # noqa: E402
 from sim.episodes import Episode  # noqa: E402
 from sim.eval.batch import Lockstep  # noqa: E402
+from sim.eval.batch_torch import RMP_BACKENDS  # noqa: E402
 from sim.eval.flight import build_planner, fly  # noqa: E402
 from sim.sensing.backends import RAY_BACKENDS, TORCH_DEVICES, ray_backend  # noqa: E402
 
@@ -78,7 +80,7 @@ def _clocks() -> tuple[float, float]:
 
 
 def bench_one(planner_name: str, episodes: list[Episode], steps: int, rays: str = "cpu",
-              device: str = "cpu", loop_n: int | None = None) -> dict:
+              device: str = "cpu", loop_n: int | None = None, rmp: str = "numpy") -> dict:
     """Steps/s of the per-episode loop (over the first ``loop_n`` episodes, default all: its rate
     does not depend on B) and of the batch over ``episodes``; the batch's phase split."""
     cfg = resolve_config([("world.spec", episodes[0].scene.spec.name), ("planner.name", planner_name),
@@ -88,7 +90,8 @@ def bench_one(planner_name: str, episodes: list[Episode], steps: int, rays: str 
     loop_steps = sum(fly(replace(cfg, episode=ep.index), ep, planner=planner).steps
                      for ep in episodes[:loop_n])
     w1, c1 = _clocks()
-    batch = TimedLockstep(cfg, episodes, planner, ray_backend(rays, device), device=TORCH_DEVICES[device])
+    batch = TimedLockstep(cfg, episodes, planner, ray_backend(rays, device), device=TORCH_DEVICES[device],
+                          rmp=rmp)
     batch_steps = sum(r.steps for r in batch.run())
     w2, c2 = _clocks()
     return {"loop_wall": loop_steps / (w1 - w0), "loop_cpu": loop_steps / (c1 - c0),
@@ -109,17 +112,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ray-backend", choices=RAY_BACKENDS, default="cpu", help="the batch loop's rays")
     ap.add_argument("--device", choices=tuple(TORCH_DEVICES), default="cpu",
                     help="where warp rays are cast and the batch loop's network runs")
+    ap.add_argument("--rmp", choices=RMP_BACKENDS, default="numpy",
+                    help="plan: NumPy on the CPU, or torch on --device (sim.eval.batch_torch)")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     episodes = episodes_of(args.world, max(args.sizes), args.seed)
     print(f"{args.world}, <= {args.steps} steps per episode, 1 thread, batch rays {args.ray_backend} on "
-          f"{args.device}; steps/s wall (cpu); "
+          f"{args.device}, plan {args.rmp}; steps/s wall (cpu); "
           f"batch split: CPU ms per episode-step")
     print(f"{'planner':9} {'B':>3} {'loop steps/s':>18} {'batch steps/s':>18} {'x (cpu)':>7}  "
           f"{'sense':>6} {'plan':>6} {'act':>6}")
     for name in args.planners:
         for b in args.sizes:
-            r = bench_one(name, episodes[:b], args.steps, args.ray_backend, args.device, args.loop_episodes)
+            r = bench_one(name, episodes[:b], args.steps, args.ray_backend, args.device, args.loop_episodes,
+                          args.rmp)
             s = r["split_ms"]
             print(f"{name:9} {b:3d} {r['loop_wall']:8.0f} ({r['loop_cpu']:6.0f})  "
                   f"{r['batch_wall']:8.0f} ({r['batch_cpu']:6.0f})  {r['batch_cpu'] / r['loop_cpu']:6.2f}  "

@@ -150,8 +150,10 @@ def report_warp(name: str, world: World, device: str, b: int, rng: np.random.Gen
     rays = WarpRays(RaySensor(model), device)
     faces = int(model.mesh_facenum.sum()) if model.nmesh else 0
     first, best = _rate(rays.read_batch, free_positions(world, b, rng))
+    kernel = rays.kernel_seconds()
     print(f"Warp {name:34s} geoms={model.ngeom:5d} faces={faces:7d} B={b:5d} device={device:4s} "
-          f"{b * len(rays.dirs) / best:11.0f} rays/s  (first call incl. BVH/compile {first:.1f} s)")
+          f"{b * len(rays.dirs) / best:11.0f} rays/s with host copies, {b * len(rays.dirs) / kernel:11.0f} "
+          f"kernel only  (first call incl. BVH/compile {first:.1f} s)")
 
 
 def main() -> None:

@@ -18,6 +18,7 @@ from planner.checkpoint import CheckpointError
 from scenes.registry import parse_world_spec
 from sim.config import add_run_arguments, config_from_args
 from sim.configtree import ConfigError
+from sim.eval.batch_torch import RMP_BACKENDS, check_torch_plan
 from sim.eval.flight import build_planner
 from sim.eval.runner import EvaluationError, evaluate
 from sim.sensing.backends import RAY_BACKENDS, TORCH_DEVICES
@@ -38,6 +39,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="ray backend of --backend batch: cpu (mj_multiRay) or warp (MuJoCo Warp, BVH)")
     ap.add_argument("--device", choices=tuple(TORCH_DEVICES), default="cpu",
                     help="where --backend batch casts warp rays and runs the networks")
+    ap.add_argument("--rmp", choices=RMP_BACKENDS, default="numpy",
+                    help="the batch loop's plan: numpy (exact against sim.loop on the CPU) or torch "
+                         "on --device (sim.eval.batch_torch; baseline and top-k networks)")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="spread the episodes over a Ray cluster: auto, ray://HOST:10001, local; "
                          "no value = Ray's discovery (RAY_ADDRESS, else a local cluster)")
@@ -51,15 +55,17 @@ def main(argv: list[str] | None = None) -> int:
             from sim.eval.batch import check_supported
 
             check_supported(cfg, planner)
+            if args.rmp == "torch":
+                check_torch_plan(planner)
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        if args.backend != "batch" and (args.ray_backend, args.device) != ("cpu", "cpu"):
-            raise ValueError("--ray-backend and --device choose the batch loop's backends; "
+        if args.backend != "batch" and (args.ray_backend, args.device, args.rmp) != ("cpu", "cpu", "numpy"):
+            raise ValueError("--ray-backend, --device and --rmp choose the batch loop's backends; "
                              "add --backend batch")
         if args.batch_size < 1:
             raise ValueError(f"--batch-size must be >= 1, got {args.batch_size}")
         summary = evaluate(cfg, args.runs, args.out, args.jobs, backend=args.backend,
                            batch_size=args.batch_size, ray_address=args.ray, rays=args.ray_backend,
-                           device=args.device)
+                           device=args.device, rmp=args.rmp)
     except (ConfigError, CheckpointError, EvaluationError, ValueError, KeyError, FileNotFoundError) as e:
         print(f"sim.evaluate: error: {str(e).strip().splitlines()[0]}", file=sys.stderr)
         return 2

@@ -15,7 +15,9 @@ per episode, the one ``sim.loop.run_episode`` returns. Per step, over the episod
   direction from a batched source: the straight line (baseline), the network (``NetworkDirections``:
   one torch forward of (B, n) rays, LSTM state per episode, each row decoded as ``LearnedDirection``
   decodes), and for every other source (geodesic and clearance experts, map-based, int8) one planner
-  per episode, asked episode by episode (``PerEpisodeDirections``);
+  per episode, asked episode by episode (``PerEpisodeDirections``). With ``rmp="torch"`` the same
+  formulas run as torch tensor ops on the device (``sim.eval.batch_torch.TorchPlan``: baseline and
+  top-k networks; sums in torch's order, so close to but not bit-equal with the NumPy plan);
 - act: the trapezoidal point mass, its segment (``mj_ray``) and ESDF collision checks.
 
 Finished episodes are masked out. Outcomes are ``sim.loop``'s: collision, else success within
@@ -62,6 +64,7 @@ from planner.sweep import network_ranges, swept_sphere_ranges
 from sim.config import RunConfig
 from sim.configtree import ConfigError, identity_dict
 from sim.episodes import Episode
+from sim.eval.batch_torch import RMP_BACKENDS, LaneNetwork, TorchPlan
 from sim.eval.flight import build_planner, episode_of, noise_rng
 from sim.loop import EpisodeConfig, EpisodeResult, Outcome, step_budget
 from sim.sensing.backends import TORCH_DEVICES, CpuRays, RayBackend, ray_backend
@@ -191,34 +194,17 @@ class NetworkDirections:
 
     def __init__(self, source: LearnedDirection, lanes: int, dtype: torch.dtype = torch.float32,
                  device: str = "cpu"):
-        self.model = copy.deepcopy(source.model).to(dtype=dtype, device=device).eval()
-        self.members = [copy.deepcopy(m).to(dtype=dtype, device=device).eval() for m in source.members]
-        self.dtype, self.device, self.k = dtype, device, source.top_k
-        self.dirs = source.model.directions.detach().cpu().numpy().astype(np.float32).astype(np.float64)
-        hid = self.model.cfg.lstm_hidden
-        self.state = tuple(torch.zeros(1, lanes, hid, dtype=dtype, device=device) for _ in range(2)) \
-            if self.model.cfg.recurrent else None
+        self.net, self.k = LaneNetwork(source, lanes, dtype, device), source.top_k
+        self.dirs = self.net.dirs
         self.stall_on = source.stall_cfg.window_steps > 0
         decoder = functools.partial(ModeDecoder, source.decode_cfg, self.dirs, source.trail_cfg,
                                     source.stall_cfg)
         self.modes = None if source.decode_cfg.mode == "topk" else [decoder() for _ in range(lanes)]
 
-    @torch.inference_mode()
     def logits(self, lanes, rel_goal_m: np.ndarray, dist: np.ndarray):
         """Logits (k, n) NumPy; carries the lanes' LSTM state; the LSTM influence (k,) or None."""
-        r = torch.as_tensor(dist, dtype=self.dtype, device=self.device)
-        g = torch.as_tensor(rel_goal_m, dtype=self.dtype, device=self.device)
-        state = None if self.state is None else tuple(s[:, lanes] for s in self.state)
-        out = self.model(r, g, state)
-        if state is not None:
-            for s, new in zip(self.state, out.state, strict=True):
-                s[:, lanes] = new
-        infl = None if out.lstm_influence is None else out.lstm_influence.cpu().numpy().astype(np.float64)
-        if not self.members:
-            return out.logits.cpu().numpy(), infl
-        probs = sum(torch.softmax(m(r, g).logits.double(), -1) for m in self.members) \
-            + torch.softmax(out.logits.double(), -1)
-        return torch.log(probs / (1 + len(self.members)) + 1e-30).float().cpu().numpy(), infl
+        logits, infl = self.net(lanes, rel_goal_m, dist)
+        return logits.cpu().numpy(), None if infl is None else infl.cpu().numpy().astype(np.float64)
 
     def __call__(self, lanes, pos, vel, dist, goal, time_s) -> tuple[np.ndarray, dict]:
         logits, infl = self.logits(lanes, goal - pos, dist)
@@ -330,9 +316,12 @@ class Lockstep:
     """
 
     def __init__(self, cfg: RunConfig, episodes: list[Episode], planner: RmpPlanner | None = None,
-                 rays=CpuRays, net_dtype: torch.dtype = torch.float32, device: str = "cpu"):
+                 rays=CpuRays, net_dtype: torch.dtype = torch.float32, device: str = "cpu",
+                 rmp: str = "numpy"):
         planner = planner or build_planner(cfg.planner)
         check_supported(cfg, planner)
+        if rmp not in RMP_BACKENDS:
+            raise ConfigError(f"unknown plan backend {rmp!r}; choose one of {', '.join(RMP_BACKENDS)}")
         self.cfg, self.episodes, self.planner = cfg, episodes, planner
         self.groups, self.group_of = scene_groups(cfg, episodes, rays)
         self.dirs, self.dt_s = self.groups[0].rays.dirs, self.groups[0].vehicle.dt_s
@@ -342,7 +331,10 @@ class Lockstep:
         self.budget = np.array([step_budget(cfg.loop, ep.scene, np.asarray(ep.start_m, float),
                                             np.asarray(ep.goal_m, float), ep.geodesic) for ep in episodes])
         self.rngs = [noise_rng(replace(cfg, episode=ep.index)) for ep in episodes]
-        self.directions = batch_directions(cfg, planner, episodes, self.dirs, net_dtype, device)
+        self.torch_plan = TorchPlan(planner, self.dirs, len(episodes), cfg.sensor.max_range_m, device,
+                                    net_dtype=net_dtype) if rmp == "torch" else None
+        self.directions = None if self.torch_plan else \
+            batch_directions(cfg, planner, episodes, self.dirs, net_dtype, device)
         T = int(self.budget.max(initial=0))
         self.path, self.query = np.zeros((len(episodes), T + 1, 3)), np.zeros((len(episodes), T))
         self.path[:, 0], self.clear = self.x, np.full((len(episodes), T), np.nan)
@@ -376,6 +368,10 @@ class Lockstep:
         x, v, goal, p = self.x[lanes], self.v[lanes], self.goal[lanes], self.planner
         if not (np.isfinite(x).all() and np.isfinite(v).all()):
             raise ValueError("Observation: the batch's position or velocity is not finite")
+        if self.torch_plan is not None:
+            accel, series = self.torch_plan(lanes, x, v, dist, goal)
+            self.record(lanes, series)
+            return accel
         rmax = self.cfg.sensor.max_range_m
         if p.body_cfg.for_network:  # every term reads the swept ranges (``RmpPlanner.step``)
             dist = np.stack([network_ranges(self.dirs, d, p.body_cfg, rmax) for d in dist])
@@ -384,12 +380,16 @@ class Lockstep:
             swept = swept_batch(self.dirs, dist, p.body_cfg.radius_m, p.obstacle_cfg, rmax)
             Af, A = obstacle_batch(self.dirs, swept, v, p.obstacle_cfg, rmax)
         y, series = self.directions(lanes, x, v, dist, goal, self.t[lanes])
+        self.record(lanes, series)
+        f_goal = goal_batch(x, v, goal, y, p.goal_cfg)
+        return resolve_batch(Af, A, f_goal, p.rmp_cfg.rtol, p.rmp_cfg.atol)
+
+    def record(self, lanes: np.ndarray, series: dict[str, np.ndarray]) -> None:
+        """Append each lane's scalar outputs of this step (``series``: name -> (k,), NaN = none)."""
         for name, values in series.items():
             for lane, value in zip(lanes, values, strict=True):
                 if not np.isnan(value):  # NaN: the lane's source reported no such output this step
                     self.series[lane].setdefault(name, []).append(float(value))
-        f_goal = goal_batch(x, v, goal, y, p.goal_cfg)
-        return resolve_batch(Af, A, f_goal, p.rmp_cfg.rtol, p.rmp_cfg.atol)
 
     def act(self, lanes: np.ndarray, accel: np.ndarray, k: int) -> np.ndarray:
         """One trapezoidal period of the lanes' point masses (``PointMass.step``); collided (k,) bool."""
@@ -441,20 +441,24 @@ def _goal(goal_m) -> np.ndarray:
 
 
 def run_batch(cfg: RunConfig, episodes: list[Episode], planner: RmpPlanner | None = None, rays=CpuRays,
-              net_dtype: torch.dtype = torch.float32, device: str = "cpu") -> list[EpisodeResult]:
+              net_dtype: torch.dtype = torch.float32, device: str = "cpu",
+              rmp: str = "numpy") -> list[EpisodeResult]:
     """Fly ``episodes`` of the resolved ``cfg`` in lockstep (``Lockstep``); one result per episode.
 
     ``planner`` (default ``build_planner(cfg.planner)``) supplies the gains and the direction source;
-    ``rays`` builds a ``RayBackend`` of a ``RaySensor``; ``net_dtype``/``device`` run the network."""
-    return Lockstep(cfg, episodes, planner, rays, net_dtype, device).run()
+    ``rays`` builds a ``RayBackend`` of a ``RaySensor``; ``net_dtype``/``device`` run the network;
+    ``rmp`` plans in NumPy (exact) or torch on ``device`` (``sim.eval.batch_torch``)."""
+    return Lockstep(cfg, episodes, planner, rays, net_dtype, device, rmp).run()
 
 
 # ---------------------------------------------------------------- the evaluation backend
 
 
-def batch_worker(jobs: list[tuple[RunConfig, int]], rays: str = "cpu", device: str = "cpu") -> list[dict]:
+def batch_worker(jobs: list[tuple[RunConfig, int]], rays: str = "cpu", device: str = "cpu",
+                 rmp: str = "numpy") -> list[dict]:
     """CSV rows of ``jobs`` ((cfg, episode index), one cfg), flown as one batch with ray backend ``rays``
-    on ``device`` (``ray_backend``; the networks run there too); on an expected error one
+    on ``device`` (``ray_backend``; the networks run there too, and the plan with ``rmp`` torch); on an
+    expected error one
     ``{"error": ...}`` row, as ``sim.eval.runner``'s worker reports it."""
     from sim.eval.runner import EXPECTED_ERRORS, episode_row
 
@@ -465,7 +469,7 @@ def batch_worker(jobs: list[tuple[RunConfig, int]], rays: str = "cpu", device: s
         for c in cfgs:
             episodes.append(episode_of(c))
         results = run_batch(jobs[0][0], episodes, rays=ray_backend(rays, device),
-                            device=TORCH_DEVICES[device])
+                            device=TORCH_DEVICES[device], rmp=rmp)
     except EXPECTED_ERRORS as e:
         where = f"episode {cfgs[len(episodes)].episode}" if len(episodes) < len(cfgs) else \
             f"episodes {', '.join(str(c.episode) for c in cfgs)}"
@@ -481,11 +485,12 @@ def chunks(todo: list, size: int) -> list[list]:
 
 
 def batch_rows(todo: list[tuple[RunConfig, int]], jobs: int, batch_size: int = 8, rays: str = "cpu",
-               device: str = "cpu", **_) -> Iterator[dict]:
+               device: str = "cpu", rmp: str = "numpy", **_) -> Iterator[dict]:
     """Rows of ``todo`` in batches of ``batch_size``, each batch's rows as it finishes; ``jobs`` > 1
-    spreads the batches over that many processes (spawned), 1 flies them in this process; ``rays`` and
-    ``device`` as ``batch_worker``."""
-    parts, work = chunks(todo, batch_size), functools.partial(batch_worker, rays=rays, device=device)
+    spreads the batches over that many processes (spawned), 1 flies them in this process; ``rays``,
+    ``device`` and ``rmp`` as ``batch_worker``."""
+    parts = chunks(todo, batch_size)
+    work = functools.partial(batch_worker, rays=rays, device=device, rmp=rmp)
     ray_backend(rays, device)  # an unknown name fails here, once
     if jobs <= 1 or len(parts) <= 1:
         for part in parts:

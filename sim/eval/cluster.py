@@ -32,14 +32,14 @@ from sim.configtree import ConfigError
 
 
 def run_chunk(backend: str, jobs: list[tuple[RunConfig, int]], rays: str = "cpu",
-              device: str = "cpu") -> list[dict]:
-    """The rows of ``jobs`` ((cfg, episode index)) by ``backend`` (``rays``/``device``: the batch
-    loop's backends): what one Ray task runs."""
+              device: str = "cpu", rmp: str = "numpy") -> list[dict]:
+    """The rows of ``jobs`` ((cfg, episode index)) by ``backend`` (``rays``/``device``/``rmp``: the
+    batch loop's backends): what one Ray task runs."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if backend == "batch":
         from sim.eval.batch import batch_worker
 
-        return batch_worker(jobs, rays, device)
+        return batch_worker(jobs, rays, device, rmp)
     from sim.eval.runner import _worker
 
     return [_worker(job) for job in jobs]
@@ -71,7 +71,8 @@ def connect(address: str, cpus: int) -> bool:
 
 
 def cluster_rows(todo: list[tuple[RunConfig, int]], address: str, backend: str = "loop", jobs: int = 1,
-                 batch_size: int = 8, rays: str = "cpu", device: str = "cpu", **_) -> Iterator[dict]:
+                 batch_size: int = 8, rays: str = "cpu", device: str = "cpu", rmp: str = "numpy",
+                 **_) -> Iterator[dict]:
     """Rows of ``todo`` flown by Ray tasks (one CPU each): per episode (``loop``) or per batch of
     ``batch_size`` episodes (``batch``), each task's rows yielded as it finishes. Closing the iterator
     cancels the tasks still pending (and shuts down a Ray this call started)."""
@@ -85,7 +86,7 @@ def cluster_rows(todo: list[tuple[RunConfig, int]], address: str, backend: str =
     try:
         task = ray.remote(num_cpus=1, max_retries=0)(run_chunk)
         size = 1 if backend == "loop" else batch_size
-        pending = [task.remote(backend, part, rays, device) for part in chunks(todo, size)]
+        pending = [task.remote(backend, part, rays, device, rmp) for part in chunks(todo, size)]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             yield from ray.get(done[0])

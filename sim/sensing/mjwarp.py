@@ -21,6 +21,8 @@ the scene is static, so one ``Data`` serves every origin.
 
 from __future__ import annotations
 
+import time
+
 import mujoco_warp as mjw
 import numpy as np
 import warp as wp
@@ -89,7 +91,29 @@ class WarpRays:
         pnt = np.repeat(o, len(self.dirs), axis=0)[None].astype(np.float32)
         with wp.ScopedDevice(self.device):
             self._pnt.assign(pnt)
-            mjw.rays(self._m, self._d, self._pnt, self._vec, self._groups, True, self._exclude,
-                     self._dist, self._geomid, self._normal, rc=self._rc)
+            self._cast()
             raw = self._dist.numpy()
         return raw.reshape(len(o), len(self.dirs)).astype(np.float64)
+
+    def _cast(self) -> None:
+        """One ``mjw.rays`` launch over the current buffers (results stay on the device)."""
+        mjw.rays(self._m, self._d, self._pnt, self._vec, self._groups, True, self._exclude,
+                 self._dist, self._geomid, self._normal, rc=self._rc)
+
+    def kernel_seconds(self, repeats: int = 10) -> float:
+        """Best wall seconds of one cast on the last ``read_batch``'s buffers, without host copies.
+
+        The device is synchronised around each launch, so this is the ray kernel's own time: the
+        ceiling ``read_batch`` approaches when origins and ranges stay on the device.
+        """
+        if self._n_origins < 0:
+            raise ValueError("kernel_seconds: call read_batch first (it sizes and fills the buffers)")
+        best = np.inf
+        with wp.ScopedDevice(self.device):
+            for _ in range(repeats):
+                wp.synchronize_device()
+                t0 = time.perf_counter()
+                self._cast()
+                wp.synchronize_device()
+                best = min(best, time.perf_counter() - t0)
+        return best
