@@ -49,6 +49,20 @@ def test_paired_counts_the_episodes_only_one_planner_solved(tmp_path):
     assert float(cells[9]) == pytest.approx(mcnemar_exact(3, 1), rel=1e-3)
 
 
+def test_agree_counts_episodes_whose_outcome_or_steps_differ(tmp_path):
+    loop = _csv(tmp_path / "loop.csv", "ffn", "sstcs")
+    batch = _csv(tmp_path / "batch.csv", "ffn", "sssc")        # episode 2 differs; episode 4 not flown
+    with batch.open() as f:
+        rows = list(csv.DictReader(f))
+    rows[1] |= {"steps": "7", "path_length_m": "0.25"}           # same outcome, another path
+    with batch.open("w", newline="") as f:
+        w = csv.DictWriter(f, runner.COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    line = report.agree([loop, batch]).strip().splitlines()[2]
+    assert [c.strip() for c in line.strip("|").split("|")] == ["batch", "loop", "4", "3", "3", "0.25", "2"]
+
+
 def test_paired_cli_writes_the_table(tmp_path, capsys):
     base = _csv(tmp_path / "b.csv", "baseline", "tttt")
     rnn = _csv(tmp_path / "r.csv", "rnn", "ssss")

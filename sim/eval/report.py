@@ -18,6 +18,9 @@
 - ``table2 CSV... --out F.md``: the paper's Table II as the paper computes it (``sim.eval.table2``):
   success over all runs; length, time to the full answer and query time over the episodes every
   planner of the world solved; memory; the paper's value beside each.
+- ``agree REF.csv CSV... --out F.md``: the same episodes flown another way (a batch backend, a
+  precision, a device) against ``REF.csv``'s episode by episode: same outcome, same step count, the
+  largest path-length difference, and the episodes whose outcome differs.
 - ``direction CSV... --axis y --out F.md``: success split by the direction of travel, the sign of
   (goal - start) along one world axis. In a small scan the random protocol's pairs (>= 3 m apart, no
   line of sight) fall at the two ends of the room, so its episodes are mostly one route flown both
@@ -275,6 +278,27 @@ def paired(csvs: list[Path], ref: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def agree(csvs: list[Path]) -> str:
+    """Markdown table: each later CSV's episodes against the first CSV's, episode by episode (the same
+    episodes flown by another backend or precision; issue 13 asks that at least 97 of 100 keep the
+    loop's outcome in float32 or on a GPU): same outcome, same step count, the largest path-length
+    difference (m), and the episodes whose outcome differs."""
+    ref = {int(r["episode"]): r for r in read_rows(csvs[0])}
+    lines = ["| run | vs | episodes | same outcome | same steps | max path-length difference (m) "
+             "| outcome differs in |", "|" + "---|" * 7]
+    for path in csvs[1:]:
+        rows = [r for r in read_rows(path) if int(r["episode"]) in ref
+                and r["world"] == ref[int(r["episode"])]["world"]]
+        pairs = [(r, ref[int(r["episode"])]) for r in sorted(rows, key=lambda r: int(r["episode"]))]
+        differ = [int(r["episode"]) for r, q in pairs if r["outcome"] != q["outcome"]]
+        steps = sum(r["steps"] == q["steps"] for r, q in pairs)
+        dlen = max((abs(float(r["path_length_m"]) - float(q["path_length_m"])) for r, q in pairs),
+                   default=0.0)
+        lines.append(f"| {path.stem} | {csvs[0].stem} | {len(pairs)} | {len(pairs) - len(differ)} | "
+                     f"{steps} | {dlen:.4g} | {', '.join(map(str, differ)) or '–'} |")
+    return "\n".join(lines) + "\n"
+
+
 AXES = {"x": 0, "y": 1, "z": 2}
 
 
@@ -298,7 +322,7 @@ def direction(csvs: list[Path], axis: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m sim.report", description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=("table", "compare", "table2", "paired", "direction", *SWEEPS))
+    ap.add_argument("kind", choices=("table", "compare", "table2", "paired", "agree", "direction", *SWEEPS))
     ap.add_argument("csv", nargs="+", type=Path)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--ref", default="baseline", help="reference planner of 'paired' and 'density'")
@@ -318,6 +342,8 @@ def main(argv: list[str] | None = None) -> int:
         a.out.write_text(table2(a.csv, world_label, planner_memory_mb))
     elif a.kind == "paired":
         a.out.write_text(paired(a.csv, a.ref))
+    elif a.kind == "agree":
+        a.out.write_text(agree(a.csv))
     elif a.kind == "direction":
         a.out.write_text(direction(a.csv, a.axis))
     else:

@@ -35,6 +35,13 @@ from sim.sensing.rays import RaySensor
 DEVICES = {"cpu": "cpu", "gpu": "cuda:0"}   # the project's device names -> Warp's
 
 
+@wp.kernel
+def _broadcast_origins(origins: wp.array(dtype=wp.vec3), n_rays: int, pnt: wp.array2d(dtype=wp.vec3)):
+    """``pnt[0, i] = origins[i // n_rays]``: each origin (B,) under its N rays, on the device."""
+    i = wp.tid()
+    pnt[0, i] = origins[i // n_rays]
+
+
 def warp_device(device: str) -> str:
     """Warp's name of ``device`` (``cpu`` | ``gpu``); ValueError if unknown or absent here."""
     if device not in DEVICES:
@@ -78,6 +85,7 @@ class WarpRays:
         with wp.ScopedDevice(self.device):
             self._vec = wp.array(np.tile(self.dirs, (n_origins, 1))[None].astype(np.float32), dtype=wp.vec3)
             self._pnt = wp.empty((1, n), dtype=wp.vec3)
+            self._origins = wp.empty(n_origins, dtype=wp.vec3)
             self._exclude = wp.array(np.full(n, self.sensor.exclude_body, np.int32), dtype=int)
             self._dist = wp.empty((1, n), dtype=float)
             self._geomid = wp.empty((1, n), dtype=int)
@@ -88,9 +96,10 @@ class WarpRays:
         """(B, N) raw ranges from ``origins_m`` (B, 3) world frame (m; -1 = miss)."""
         o = check_origins(origins_m, 1)
         self._buffers(len(o))
-        pnt = np.repeat(o, len(self.dirs), axis=0)[None].astype(np.float32)
         with wp.ScopedDevice(self.device):
-            self._pnt.assign(pnt)
+            self._origins.assign(o.astype(np.float32))   # B x 3 up; the B x N points are made there
+            wp.launch(_broadcast_origins, dim=len(o) * len(self.dirs),
+                      inputs=[self._origins, len(self.dirs), self._pnt])
             self._cast()
             raw = self._dist.numpy()
         return raw.reshape(len(o), len(self.dirs)).astype(np.float64)
