@@ -25,12 +25,14 @@ from sim.eval.batch import (
 )
 from sim.eval.batch_torch import (
     decode_topk_torch,
+    finalize_torch,
     goal_torch,
     obstacle_torch,
     resolve_torch,
     straight_line_torch,
 )
 from sim.eval.flight import build_planner, episode_of
+from sim.sensing.rays import DEFAULT_SENSOR, finalize
 from tests.test_batch import EPISODES, TIMING, _cfg, _loop, _readings, _rows, _same_episodes
 
 TIGHT = {"rtol": 1e-11, "atol": 1e-12}   # float64 sums in another order
@@ -148,3 +150,15 @@ def test_evaluate_rmp_torch_refusals_are_one_line(tmp_path, capsys, extra, match
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and match in err[0]
     assert not (tmp_path / "r.csv").exists()
+
+
+@pytest.mark.parametrize("cfg", [DEFAULT_SENSOR,
+                                 replace(DEFAULT_SENSOR, min_range_m=0.3, robot_radius_m=0.1)])
+def test_finalize_torch_is_finalize(cfg):
+    rng = np.random.default_rng(5)
+    raw = np.where(rng.random((4, 256)) < 0.2, -1.0, rng.uniform(0.0, 14.0, (4, 256)))
+    want = finalize(raw, cfg)[0]
+    assert (want == cfg.max_range_m).any() and (want < cfg.max_range_m).any()
+    np.testing.assert_array_equal(finalize_torch(torch.tensor(raw), cfg).numpy(), want)
+    with pytest.raises(ValueError, match="on the host"):
+        finalize_torch(torch.tensor(raw), replace(cfg, noise_std=0.1))

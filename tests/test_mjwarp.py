@@ -18,7 +18,7 @@ from scenes.world import TriMesh, World
 from sim import evaluate
 from sim.config import resolve_config
 from sim.configtree import ConfigError
-from sim.eval.batch import run_batch
+from sim.eval.batch import Lockstep, run_batch
 from sim.eval.flight import episode_of, fly
 from sim.sensing.backends import CpuRays, ray_backend
 from sim.sensing.mjwarp import WarpRays, warp_device
@@ -79,6 +79,20 @@ def test_batch_loop_on_warp_rays_reproduces_the_loop(scene_cache):
     assert [(b.outcome, b.steps) for b in batch] == [(a.outcome, a.steps) for a in loop]
     assert {a.outcome.value for a in loop} == {"success", "timeout"}
     for a, b in zip(loop, batch, strict=True):
+        np.testing.assert_allclose(b.positions_m, a.positions_m, rtol=0, atol=1e-3)
+
+
+@pytest.mark.parametrize("planner", ["baseline", "ffn"])
+def test_torch_plan_on_warp_ranges_left_on_the_device_flies_the_loops_outcomes(scene_cache, planner):
+    cfg = resolve_config([("world.spec", "sphere_box:120"), ("world.field.voxel_m", "0.2"),
+                          ("planner.name", planner), ("loop.max_steps", "280")])
+    episodes = [episode_of(replace(cfg, episode=i)) for i in (0, 4, 9)]
+    loop = [fly(replace(cfg, episode=ep.index), ep) for ep in episodes]
+    batch = Lockstep(cfg, episodes, rays=ray_backend("warp", "cpu"), rmp="torch")
+    assert batch.rays_on_device                    # Warp's ranges go to the torch plan as tensors
+    got = batch.run()
+    assert [(b.outcome, b.steps) for b in got] == [(a.outcome, a.steps) for a in loop]
+    for a, b in zip(loop, got, strict=True):
         np.testing.assert_allclose(b.positions_m, a.positions_m, rtol=0, atol=1e-3)
 
 

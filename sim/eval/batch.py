@@ -64,7 +64,7 @@ from planner.sweep import network_ranges, swept_sphere_ranges
 from sim.config import RunConfig
 from sim.configtree import ConfigError, identity_dict
 from sim.episodes import Episode
-from sim.eval.batch_torch import RMP_BACKENDS, LaneNetwork, TorchPlan
+from sim.eval.batch_torch import RMP_BACKENDS, LaneNetwork, TorchPlan, finalize_torch
 from sim.eval.flight import build_planner, episode_of, noise_rng
 from sim.loop import EpisodeConfig, EpisodeResult, Outcome, step_budget
 from sim.sensing.backends import TORCH_DEVICES, CpuRays, RayBackend, ray_backend
@@ -335,6 +335,8 @@ class Lockstep:
                                     net_dtype=net_dtype) if rmp == "torch" else None
         self.directions = None if self.torch_plan else \
             batch_directions(cfg, planner, episodes, self.dirs, net_dtype, device)
+        self.rays_on_device = self.torch_plan is not None and cfg.sensor.noise_std == 0 \
+            and cfg.sensor.dropout_prob == 0 and all(hasattr(g.rays, "read_batch_torch") for g in self.groups)
         T = int(self.budget.max(initial=0))
         self.path, self.query = np.zeros((len(episodes), T + 1, 3)), np.zeros((len(episodes), T))
         self.path[:, 0], self.clear = self.x, np.full((len(episodes), T), np.nan)
@@ -354,8 +356,16 @@ class Lockstep:
             self.settle(lanes, self.act(lanes, accel, k), k)
         return [self.result(i) for i in range(len(self.episodes))]
 
-    def sense(self, lanes: np.ndarray) -> np.ndarray:
-        """Readings (k, N) m of the active ``lanes`` (k,), per scene group, each with its noise stream."""
+    def sense(self, lanes: np.ndarray):
+        """Readings (k, N) m of the active ``lanes`` (k,), per scene group, each with its noise stream;
+        a torch tensor on the plan's device where the rays are cast there (``rays_on_device``)."""
+        if self.rays_on_device:
+            raw = torch.empty((len(lanes), len(self.dirs)), device=self.torch_plan.device)
+            for gi, group in enumerate(self.groups):
+                m = np.flatnonzero(self.group_of[lanes] == gi)
+                if len(m):
+                    raw[m] = group.rays.read_batch_torch(self.x[lanes[m]]).to(raw.device)
+            return finalize_torch(raw, self.cfg.sensor)
         raw = np.empty((len(lanes), len(self.dirs)))
         for gi, group in enumerate(self.groups):
             m = self.group_of[lanes] == gi

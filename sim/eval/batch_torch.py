@@ -12,6 +12,10 @@ which capped the closed loop on a GPU at about 6,000 steps/s (H100, B = 1,024, e
 - ``resolve_torch``: ``(A + I)⁺ (Af + f_goal)`` through a batched symmetric eigen-decomposition
   (``resolve_batch``).
 
+With MuJoCo Warp rays (``WarpRays.read_batch_torch``) and a noise-free sensor the ranges never leave
+the device: ``finalize_torch`` turns the raw ranges into readings there and ``TorchPlan`` reads them
+as tensors (``Lockstep.rays_on_device``).
+
 ``TorchPlan`` strings them together for an ``RmpPlanner`` with the straight-line source (baseline) or
 a network decoded top-k (ffn, sffn, rnn; LSTM state per episode, as ``NetworkDirections`` carries it).
 Other sources, mode decoding, ensembles and a body radius in the policies are not ported
@@ -34,8 +38,24 @@ from planner.networks import LearnedDirection
 from planner.policies import GoalConfig, ObstacleConfig, StraightLineDirection
 from planner.reactive import RmpPlanner
 from sim.configtree import ConfigError
+from sim.sensing.rays import SensorConfig
 
 RMP_BACKENDS = ("numpy", "torch")   # the lockstep loop's plan phase: sim.eval.batch | this module
+
+
+def finalize_torch(raw_m: torch.Tensor, cfg: SensorConfig) -> torch.Tensor:
+    """``sim.sensing.rays.finalize``'s distances (..., n) float64 m of noise-free raw ranges (..., n)
+    (negative = miss), on their device: misses and returns beyond ``max_range_m`` read the max range.
+    Noise and dropouts draw from each episode's NumPy stream, so they are finalised on the host."""
+    if cfg.noise_std > 0 or cfg.dropout_prob > 0:
+        raise ValueError("finalize_torch: noise and dropouts draw from each episode's NumPy stream; "
+                         "finalise on the host")
+    raw = raw_m.double()
+    hit = (raw >= cfg.min_range_m) & (raw >= 0) & (raw < cfg.max_range_m)
+    d = torch.where(hit, raw, torch.full_like(raw, cfg.max_range_m))
+    if cfg.robot_radius_m > 0:
+        d = torch.where(hit, d - cfg.robot_radius_m, d)
+    return d.clamp(0.0, cfg.max_range_m)
 
 
 def obstacle_torch(dirs: torch.Tensor, dist_m: torch.Tensor, vel_mps: torch.Tensor, cfg: ObstacleConfig,

@@ -94,15 +94,30 @@ class WarpRays:
 
     def read_batch(self, origins_m: np.ndarray) -> np.ndarray:
         """(B, N) raw ranges from ``origins_m`` (B, 3) world frame (m; -1 = miss)."""
+        o = self._cast_from(origins_m)
+        with wp.ScopedDevice(self.device):
+            raw = self._dist.numpy()
+        return raw.reshape(len(o), len(self.dirs)).astype(np.float64)
+
+    def read_batch_torch(self, origins_m: np.ndarray):
+        """(B, N) raw ranges as a float32 torch tensor on the cast's device (m; -1 = miss): no
+        download, so a torch plan on the same device reads them where they are (a copy: the next
+        cast reuses the buffer)."""
+        o = self._cast_from(origins_m)
+        with wp.ScopedDevice(self.device):
+            return wp.to_torch(self._dist).reshape(len(o), len(self.dirs)).clone()
+
+    def _cast_from(self, origins_m: np.ndarray) -> np.ndarray:
+        """Cast from ``origins_m`` (B, 3): B x 3 up, the B x N points laid out on the device; the
+        checked origins."""
         o = check_origins(origins_m, 1)
         self._buffers(len(o))
         with wp.ScopedDevice(self.device):
-            self._origins.assign(o.astype(np.float32))   # B x 3 up; the B x N points are made there
+            self._origins.assign(o.astype(np.float32))
             wp.launch(_broadcast_origins, dim=len(o) * len(self.dirs),
                       inputs=[self._origins, len(self.dirs), self._pnt])
             self._cast()
-            raw = self._dist.numpy()
-        return raw.reshape(len(o), len(self.dirs)).astype(np.float64)
+        return o
 
     def _cast(self) -> None:
         """One ``mjw.rays`` launch over the current buffers (results stay on the device)."""
