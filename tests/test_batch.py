@@ -32,13 +32,12 @@ from sim import evaluate
 from sim.config import resolve_config
 from sim.configtree import ConfigError
 from sim.eval import runner
-from sim.eval.batch import (
-    Lockstep,
+from sim.eval.batch import Lockstep, run_batch
+from sim.eval.batch_numpy import (
     NetworkDirections,
     goal_batch,
     obstacle_batch,
     resolve_batch,
-    run_batch,
     straight_line_batch,
 )
 from sim.eval.flight import episode_of, fly

@@ -16,13 +16,8 @@ from planner.rmp import DEFAULT_RMP
 from sim import evaluate
 from sim.configtree import ConfigError
 from sim.eval import runner
-from sim.eval.batch import (
-    goal_batch,
-    obstacle_batch,
-    resolve_batch,
-    run_batch,
-    straight_line_batch,
-)
+from sim.eval.batch import run_batch
+from sim.eval.batch_numpy import goal_batch, obstacle_batch, resolve_batch, straight_line_batch
 from sim.eval.batch_torch import (
     decode_topk_torch,
     finalize_torch,

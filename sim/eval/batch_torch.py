@@ -17,7 +17,8 @@ the device: ``finalize_torch`` turns the raw ranges into readings there and ``To
 as tensors (``Lockstep.rays_on_device``).
 
 ``TorchPlan`` strings them together for an ``RmpPlanner`` with the straight-line source (baseline) or
-a network decoded top-k (ffn, sffn, rnn; LSTM state per episode, as ``NetworkDirections`` carries it).
+a network decoded top-k (ffn, sffn, rnn; LSTM state per episode, as ``sim.eval.batch_numpy.NetworkDirections``
+carries it).
 Other sources, mode decoding, ensembles and a body radius in the policies are not ported
 (``ConfigError``; use the NumPy plan).
 
@@ -176,7 +177,7 @@ def check_torch_plan(planner: RmpPlanner) -> None:
 
 
 class TorchPlan:
-    """``Lockstep.plan`` in torch: ``(lanes, x, v, dist, goal) -> (accel (k, 3) NumPy, series)``.
+    """``Lockstep.plan`` in torch: ``(lanes, x, v, dist, goal, time_s) -> (accel (k, 3) NumPy, series)``.
 
     ``planner``: an ``RmpPlanner`` that ``check_torch_plan`` accepts (its gains and its source);
     ``dirs`` (N, 3) the sensor's world-frame rays; ``lanes`` the batch size; the RMP math in ``dtype``
@@ -194,7 +195,7 @@ class TorchPlan:
             src._check_range(max_range_m)  # the check its first step makes
             self.k, self.net_dirs = src.top_k, torch.as_tensor(self.net.dirs, device=device)
 
-    def __call__(self, lanes, x, v, dist, goal) -> tuple[np.ndarray, dict]:
+    def __call__(self, lanes, x, v, dist, goal, time_s=None) -> tuple[np.ndarray, dict]:
         X, V, D, G = (torch.as_tensor(a, dtype=self.dtype, device=self.device) for a in (x, v, dist, goal))
         p, series = self.p, {}
         Af, A = obstacle_torch(self.dirs, D, V, p.obstacle_cfg, self.max_range_m)
