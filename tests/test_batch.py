@@ -70,11 +70,17 @@ def test_obstacle_batch_is_the_kernel_row_by_row(cfg):
         np.testing.assert_array_equal(A[b], ob.A)
 
 
-def test_goal_and_resolve_batch_are_the_kernels_row_by_row():
-    rng = np.random.default_rng(2)
+def _goal_case(rng: np.random.Generator):
+    """``_readings`` of 8 x 256 rays, and positions and goals (8, 3) m: row 0 at its goal, row 1
+    within ``direct_radius_m`` of it."""
     dirs, dist, vel = _readings(rng, 8, 256)
     pos, goal = rng.uniform(0, 10, (8, 3)), rng.uniform(0, 10, (8, 3))
-    goal[0], goal[1] = pos[0], pos[1] + 0.1            # at the goal, and within direct_radius_m
+    goal[0], goal[1] = pos[0], pos[1] + 0.1
+    return dirs, dist, vel, pos, goal
+
+
+def test_goal_and_resolve_batch_are_the_kernels_row_by_row():
+    dirs, dist, vel, pos, goal = _goal_case(np.random.default_rng(2))
     y = straight_line_batch(pos, goal)
     y[2] = 0.0                                         # an undefined direction: pure damping
     Af, A = obstacle_batch(dirs, dist, vel, DEFAULT_OBSTACLE, 10.0)

@@ -28,7 +28,7 @@ from sim.eval.batch_torch import (
 )
 from sim.eval.flight import build_planner, episode_of
 from sim.sensing.rays import DEFAULT_SENSOR, finalize
-from tests.test_batch import EPISODES, TIMING, _cfg, _loop, _readings, _rows, _same_episodes
+from tests.test_batch import EPISODES, TIMING, _cfg, _goal_case, _loop, _readings, _rows, _same_episodes
 
 TIGHT = {"rtol": 1e-11, "atol": 1e-12}   # float64 sums in another order
 
@@ -55,10 +55,7 @@ def test_obstacle_torch_rejects_nan_ranges():
 
 
 def test_goal_line_and_resolve_torch_are_the_numpy_kernels():
-    rng = np.random.default_rng(2)
-    dirs, dist, vel = _readings(rng, 8, 256)
-    pos, goal = rng.uniform(0, 10, (8, 3)), rng.uniform(0, 10, (8, 3))
-    goal[0], goal[1] = pos[0], pos[1] + 0.1            # at the goal, and within direct_radius_m
+    dirs, dist, vel, pos, goal = _goal_case(np.random.default_rng(2))
     y = straight_line_batch(pos, goal)
     np.testing.assert_allclose(straight_line_torch(_t(pos), _t(goal)).numpy(), y, **TIGHT)
     assert (y[0] == 0).all()

@@ -181,7 +181,7 @@ class Lockstep:
             for gi, group in enumerate(self.groups):
                 m = np.flatnonzero(self.group_of[lanes] == gi)
                 if len(m):
-                    raw[m] = group.rays.read_batch_torch(self.x[lanes[m]]).to(raw.device)
+                    raw[m] = group.rays.read_batch_torch(self.x[lanes[m]])  # copied out of Warp's buffer
             return finalize_torch(raw, self.cfg.sensor)
         raw = np.empty((len(lanes), len(self.dirs)))
         for gi, group in enumerate(self.groups):

@@ -32,6 +32,8 @@ Frames: every position, velocity, direction and acceleration is world frame (m, 
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import torch
 
@@ -134,8 +136,6 @@ class LaneNetwork:
 
     def __init__(self, source: LearnedDirection, lanes: int, dtype: torch.dtype = torch.float32,
                  device: str = "cpu"):
-        import copy
-
         self.model = copy.deepcopy(source.model).to(dtype=dtype, device=device).eval()
         self.members = [copy.deepcopy(m).to(dtype=dtype, device=device).eval() for m in source.members]
         self.dtype, self.device = dtype, device

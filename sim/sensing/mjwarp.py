@@ -101,11 +101,11 @@ class WarpRays:
 
     def read_batch_torch(self, origins_m: np.ndarray):
         """(B, N) raw ranges as a float32 torch tensor on the cast's device (m; -1 = miss): no
-        download, so a torch plan on the same device reads them where they are (a copy: the next
-        cast reuses the buffer)."""
+        download, so a torch plan on the same device reads them where they are. A view of the
+        ranges buffer, which the next cast overwrites: copy what must outlive it."""
         o = self._cast_from(origins_m)
         with wp.ScopedDevice(self.device):
-            return wp.to_torch(self._dist).reshape(len(o), len(self.dirs)).clone()
+            return wp.to_torch(self._dist).reshape(len(o), len(self.dirs))
 
     def _cast_from(self, origins_m: np.ndarray) -> np.ndarray:
         """Cast from ``origins_m`` (B, 3): B x 3 up, the B x N points laid out on the device; the
