@@ -16,7 +16,8 @@ python -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --
   --platform manylinux_2_28_x86_64 --platform manylinux_2_27_x86_64 --platform manylinux_2_17_x86_64 \
   --platform manylinux2014_x86_64 --platform manylinux1_x86_64 -d .whl \
   "mujoco==$(ver mujoco)" "foxglove-sdk==0.20.0" "mcap==$(ver mcap)" "trimesh==$(ver trimesh)" \
-  "tqdm==$(ver tqdm)" "threadpoolctl==$(ver threadpoolctl)"
+  "tqdm==$(ver tqdm)" "threadpoolctl==$(ver threadpoolctl)" \
+  "fast-simplification==$(ver fast_simplification)"
 if python -c "import importlib.metadata as m; m.version('mujoco-core')" 2>/dev/null; then
   python -m pip download -q --no-deps --only-binary=:all: --python-version 3.12 --implementation cp \
     --platform manylinux_2_28_x86_64 --platform manylinux_2_17_x86_64 -d .whl "mujoco-core==$(ver mujoco-core)"
