@@ -170,11 +170,13 @@ for _name in ("ffn", "rnn"):
     _register(_name, "numpy", MODES_DECODE)
     _register(_name, "numpy", MODES_DECODE, trail=TRAIL)
     _register(_name, "numpy", MODES_DECODE, trail=TRAIL, stall=STALL)
+    _register(_name, "numpy", MODES_DECODE, trail=TRAIL, stall=STALL_HOLD)   # the default's decoding, one net
 for _name, _arch in NAMED_WEIGHTS.items():
     _register(_name, "numpy", arch=_arch)
     _register(_name, "numpy", MODES_DECODE, arch=_arch)
     _register(_name, "numpy", MODES_DECODE, arch=_arch, trail=TRAIL)
     _register(_name, "numpy", MODES_DECODE, arch=_arch, trail=TRAIL, stall=STALL)
+    _register(_name, "numpy", MODES_DECODE, arch=_arch, trail=TRAIL, stall=STALL_HOLD)
 for _label, _names in ENSEMBLES.items():
     _register_ensemble(_label, _names)
     _register_ensemble(_label, _names, MODES_DECODE)
