@@ -154,3 +154,6 @@ def test_hold_config_identity():
     assert "hold_followed" not in ident("ffn_ens_stall")["stall"]   # off: the recorded hashes stand
     assert ident("ffn_ens_hold")["stall"]["hold_followed"] is True
     assert ident("ffn_ens_hold")["stall"]["window_steps"] == STALL_HOLD.window_steps
+    for one_net in ("ffn_hold", "ffn_body64_hold"):   # the default's decoding on one net
+        assert ident(one_net)["stall"] == ident("ffn_ens_hold")["stall"]
+        assert ident(one_net)["trail"] == ident("ffn_ens_hold")["trail"]
