@@ -33,6 +33,7 @@ PAIRS = [  # (ffn_body's rung, the FFN's rung it is set against)
     ("point_plus_body_plus_net", "radius_plus_body_plus_net"),
     ("full_plus_body_plus_predict_plus_net", "full_plus_body_plus_predict"),
 ]
+FULL_NET = "full_plus_body_plus_predict_plus_net"
 HOLD_PAIRS = [  # (a +net rung, the rung of a planner whose network reads the raw rays)
     ("paper", "paper"),
     ("point_plus_body_plus_net", "point_plus_body"),
@@ -42,8 +43,7 @@ AGAINST = {  # planner -> (the planners it is set against, with their rung pairs
     "ffn_body": [("ffn", PAIRS)],
     "ffn_body64": [("ffn", PAIRS), ("ffn_body", [(m, m) for m in dict(PAIRS)])],
     "ffn_body64_hold": [("ffn_hold", HOLD_PAIRS), ("ffn_ens_hold", HOLD_PAIRS),   # and against itself:
-                        ("ffn_body64_hold", [("full_plus_body_plus_predict_plus_net", "paper"),
-                                             ("full_plus_body_plus_predict_plus_net", "point_plus_body_plus_net")])],
+                        ("ffn_body64_hold", [(FULL_NET, "paper"), (FULL_NET, "point_plus_body_plus_net")])],
 }
 
 
