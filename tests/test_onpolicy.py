@@ -63,3 +63,42 @@ def test_flights_become_shards_whose_rays_are_mj_ray_and_a_rerun_adds_nothing(tm
     again = build(cfg, tmp_path, jobs=1, progress=False)                 # resumable, deterministic
     assert again["flown"] == {} and again["dataset_hash"] == man["dataset_hash"]
     assert len(ds.load_splits([tmp_path], "val", False).rays) == man["n_samples"]["val"]
+
+
+def test_config_checks_the_rung_and_its_label_and_matches_the_body_set():
+    with pytest.raises(ValueError, match="unknown rung"):
+        OnPolicyConfig(rung="no_such_rung")
+    with pytest.raises(ValueError, match="needs a rung"):
+        OnPolicyConfig(label_inflation_m=0.1)
+    net = OnPolicyConfig(rung="full+body+predict+net", label_inflation_m=0.1).data_config()
+    assert (net.inflation_m, net.body_radius_m) == (0.1, 0.1)      # the network reads the swept ranges
+    plain = OnPolicyConfig(rung="full+body+predict", label_inflation_m=0.1).data_config()
+    assert (plain.inflation_m, plain.body_radius_m) == (0.1, 0.0)  # the network reads the sensor's
+
+
+def sensor_ranges_m(model: mujoco.MjModel, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    return np.array([mj_ray_m(model, origin, d) for d in dirs])
+
+
+@pytest.mark.parametrize("rung", ["paper", "full+body+predict+net"])
+def test_a_rung_rollout_records_what_the_network_was_handed_and_labels_the_true_positions(rung):
+    """In the empty 10 m box: the recorded ranges are the C ray caster's from the body's true
+    position (swept for the 0.1 m body where the rung hands the network those), the goal offset is
+    from the planner's own (noisy, predicted) state, and the geodesic label points at the goal."""
+    from planner.sweep import BodyConfig, network_ranges
+    from training.rollouts import RolloutConfig, rollout_rung, sample_rollout_episode
+
+    world, seed, cfg = "sphere_box:0:0", 3, RolloutConfig(max_steps=15)
+    body = 0.1 if rung.endswith("+net") else 0.0
+    r = rollout_rung(world, seed, "ffn_body64", rung, label_inflation_m=body, cfg=cfg)
+    scene, start, goal, _ = sample_rollout_episode(world, seed, cfg)
+    assert r["rays_m"].shape == (15, 1024) and np.allclose(r["position_m"][0], start, atol=1e-5)
+    model, dirs = compile_world(scene.world), np.asarray(halton_directions(1024), np.float64)
+    for k in (0, 10):
+        pos = r["position_m"][k].astype(np.float64)
+        expect = network_ranges(dirs, sensor_ranges_m(model, pos, dirs), BodyConfig(body, True), RAY_RANGE_M)
+        assert np.abs(r["rays_m"][k] - expect).max() < 0.01
+    offset = np.linalg.norm(r["rel_goal_m"] - (goal - r["position_m"]), axis=1)
+    assert offset.max() < (1e-4 if rung == "paper" else 0.3) and (rung == "paper" or offset.max() > 1e-3)
+    straight = (goal - r["position_m"]) / np.linalg.norm(goal - r["position_m"], axis=1, keepdims=True)
+    assert r["valid"].all() and np.degrees(np.arccos(np.sum(r["label_dir"] * straight, 1).clip(-1, 1))).max() < 3

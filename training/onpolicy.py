@@ -11,8 +11,12 @@ supervised exactly where the planner goes wrong.
 - Worlds: ``training.worlds.rollout_worlds`` over ``--kinds`` (taken in turn), from seed offset
   ``OnPolicyConfig.offset``: never an evaluation world, nor one of DAgger's rollouts.
 - Flights: ``training.rollouts.rollout_world`` (point mass, the paper's DAgger start/goal rules),
-  up to ``max_steps``; every ``stride``-th state is kept, at most ``max_states`` per flight (evenly
-  spaced), so a long stall does not fill the set with one place.
+  or with ``--rung R`` ``rollout_rung``: the planner on fidelity rung R (``sim.eval.rungs``, e.g.
+  the quadrotor's full realism with the body levers; issue 14's DAgger on the quadrotor rungs),
+  its network's inputs as it was handed them, labelled at the body's true positions with the
+  geodesic field grown by ``--inflation`` (the body's configuration space, as
+  ``training.dataset --inflation``); up to ``max_steps``; every ``stride``-th state is kept, at
+  most ``max_states`` per flight (evenly spaced), so a long stall does not fill the set with one place.
 - Output: one shard per flight in ``--out`` (format v1: the geodesic label only, rays d/L as
   float16) and ``manifest.json``; flights are split train/validation by a hash of the world, as the
   dense set is. The shards of an existing directory are kept (a rerun adds only missing flights).
@@ -42,7 +46,8 @@ from training.dataset import (
     shard_info,
     write_shard,
 )
-from training.rollouts import RolloutConfig, rollout_world
+from sim.eval.rungs import RUNGS
+from training.rollouts import RolloutConfig, rollout_rung, rollout_world
 from training.worlds import ALL_KINDS, is_validation_key, rollout_worlds
 
 STRUCTURED_HEAVY = ("rooms", "corridors", "traps") * 2 + ("sphere_box", "planes")
@@ -59,12 +64,29 @@ class OnPolicyConfig:
     offset: int = 3_000_000             # world-list offset: DAgger uses 0 .. 40_000 and 900_000
     seed: int = 0
     val_fraction: float = 0.1           # flights held out, chosen by world hash (as the dense set)
+    rung: str = ""                      # a fidelity rung to fly on (sim.eval.rungs); "": the point mass
+    label_inflation_m: float = 0.0      # the label field's obstacle growth (training.dataset --inflation)
 
     def __post_init__(self) -> None:
         if self.planner not in available_planners():
             raise ValueError(f"unknown planner {self.planner!r}")
+        if self.rung and self.rung not in RUNGS:
+            raise ValueError(f"unknown rung {self.rung!r}; rungs: {', '.join(RUNGS)}")
+        if self.label_inflation_m and not self.rung:
+            raise ValueError("an inflated label (--inflation) needs a rung whose body it is (--rung)")
+        if self.label_inflation_m < 0:
+            raise ValueError("--inflation must be >= 0")
         if self.stride < 1 or self.max_states < 1 or self.worlds < 1:
             raise ValueError("stride, max_states and worlds must be >= 1")
+
+    def data_config(self) -> DatasetConfig:
+        """The dense-set config the shards match: the label's inflation and, where the rung hands
+        the network its body's swept ranges (``planner.body.for_network``), that body's radius."""
+        if not self.rung:
+            return DatasetConfig()
+        over = dict(RUNGS[self.rung].overrides)
+        body = over.get("planner.body.radius_m", 0.0) if over.get("planner.body.for_network") else 0.0
+        return DatasetConfig(inflation_m=self.label_inflation_m, body_radius_m=float(body))
 
 
 def kept_steps(valid: np.ndarray, stride: int, max_states: int) -> np.ndarray:
@@ -93,9 +115,10 @@ def _fly(job: tuple[OnPolicyConfig, str, int, str]) -> tuple[str, int, str]:
     """Worker: one flight of ``cfg.planner`` in ``world``, written as its shard."""
     cfg, world, seed, out = job
     limit_threads(1)
-    source = make_planner(cfg.planner).direction_source
-    r = rollout_world(world, seed, source, RolloutConfig(max_steps=cfg.max_steps))
-    data = DatasetConfig()
+    rollout = RolloutConfig(max_steps=cfg.max_steps)
+    r = rollout_rung(world, seed, cfg.planner, cfg.rung, cfg.label_inflation_m, rollout) if cfg.rung \
+        else rollout_world(world, seed, make_planner(cfg.planner).direction_source, rollout)
+    data = cfg.data_config()
     if r is None:
         arrays = {"rays": quantise_rays(np.zeros((0, data.n_rays)), data)} | {
             k: np.zeros((0, 3), np.float32) for k in ("rel_goal_m", "label_dir", "position_m")}
@@ -110,7 +133,7 @@ def _fly(job: tuple[OnPolicyConfig, str, int, str]) -> tuple[str, int, str]:
 
 def write_manifest(out: Path, cfg: OnPolicyConfig, worlds: list[tuple[str, int]]) -> dict:
     """``manifest.json`` of the flights' shards (train/validation by world hash)."""
-    data = asdict(DatasetConfig()) | {"onpolicy": asdict(cfg)}
+    data = cfg.data_config().to_dict() | {"onpolicy": asdict(cfg)}
     h, entries = hashlib.sha256(json.dumps(data, sort_keys=True, default=list).encode()), []
     for world, _ in worlds:
         path = out / shard_name(world)
@@ -147,12 +170,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--kinds", nargs="+", default=list(d.kinds), choices=ALL_KINDS)
     for name in ("worlds", "stride", "max_states", "max_steps", "offset", "seed"):
         ap.add_argument(f"--{name.replace('_', '-')}", type=int, default=getattr(d, name))
+    ap.add_argument("--rung", default=d.rung, help="fly on this fidelity rung (sim.eval.rungs; "
+                    "default: the point mass)")
+    ap.add_argument("--inflation", type=float, default=d.label_inflation_m,
+                    help="label field's obstacle growth, m (the rung's body; default 0)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--no-progress", action="store_true")
     a = ap.parse_args(argv)
     try:
         cfg = replace(d, planner=a.planner, kinds=tuple(a.kinds), worlds=a.worlds, stride=a.stride,
-                      max_states=a.max_states, max_steps=a.max_steps, offset=a.offset, seed=a.seed)
+                      max_states=a.max_states, max_steps=a.max_steps, offset=a.offset, seed=a.seed,
+                      rung=a.rung, label_inflation_m=a.inflation)
     except ValueError as e:
         print(f"training.onpolicy: {e}", file=sys.stderr)
         return 2
