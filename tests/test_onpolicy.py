@@ -101,4 +101,5 @@ def test_a_rung_rollout_records_what_the_network_was_handed_and_labels_the_true_
     offset = np.linalg.norm(r["rel_goal_m"] - (goal - r["position_m"]), axis=1)
     assert offset.max() < (1e-4 if rung == "paper" else 0.3) and (rung == "paper" or offset.max() > 1e-3)
     straight = (goal - r["position_m"]) / np.linalg.norm(goal - r["position_m"], axis=1, keepdims=True)
-    assert r["valid"].all() and np.degrees(np.arccos(np.sum(r["label_dir"] * straight, 1).clip(-1, 1))).max() < 3
+    angle_deg = np.degrees(np.arccos(np.sum(r["label_dir"] * straight, 1).clip(-1, 1)))
+    assert r["valid"].all() and angle_deg.max() < 3

@@ -38,6 +38,7 @@ from tqdm import tqdm
 
 from planner.learned import limit_threads
 from planner.registry import available_planners, make_planner
+from sim.eval.rungs import RUNGS
 from training.dataset import (
     FORMAT_V1,
     DatasetConfig,
@@ -46,7 +47,6 @@ from training.dataset import (
     shard_info,
     write_shard,
 )
-from sim.eval.rungs import RUNGS
 from training.rollouts import RolloutConfig, rollout_rung, rollout_world
 from training.worlds import ALL_KINDS, is_validation_key, rollout_worlds
 
