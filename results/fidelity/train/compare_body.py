@@ -8,12 +8,15 @@ interval and exact McNemar (`sim.eval.fidelity.paired_files`).
     python results/fidelity/train/compare_body.py              # -> compare_body.md beside it
     python results/fidelity/train/compare_body.py ffn_body64   # -> compare_body64.md
     python results/fidelity/train/compare_body.py ffn_body64_hold   # -> compare_body64_hold.md
+    python results/fidelity/train/compare_body.py ffn_bodydag_hold  # -> compare_bodydag_hold.md
 
 The ffn_body (ffn_body64) cells: `python -m sim.fidelity --world sphere_box:120 --planners ffn_body --rungs
 paper,point+body+net,full+body+predict+net --runs 100 --max-steps 1000 --jobs 2 --out
 results/fidelity/sb120`; the FFN's are the committed cells of that folder. ffn_body64_hold's
 (nineteenth session): the same with `--planners ffn_body64_hold --runs 200 --jobs 1`, and
 `ffn_hold`'s with `--planners ffn_hold --rungs paper,point+body,full+body+predict --runs 100`.
+ffn_bodydag_hold's (twentieth/twenty-first session, DAgger on the quadrotor rungs): the same as
+ffn_body64_hold's, by `run_dagger_body.sh` with EVAL=1 (its header gives the command).
 """
 
 from __future__ import annotations
@@ -44,6 +47,8 @@ AGAINST = {  # planner -> (the planners it is set against, with their rung pairs
     "ffn_body64": [("ffn", PAIRS), ("ffn_body", [(m, m) for m in dict(PAIRS)])],
     "ffn_body64_hold": [("ffn_hold", HOLD_PAIRS), ("ffn_ens_hold", HOLD_PAIRS),   # and against itself:
                         ("ffn_body64_hold", [(FULL_NET, "paper"), (FULL_NET, "point_plus_body_plus_net")])],
+    "ffn_bodydag_hold": [("ffn_body64_hold", [(m, m) for m in dict(HOLD_PAIRS)]),   # the round's gain
+                         ("ffn_bodydag_hold", [(FULL_NET, "paper"), (FULL_NET, "point_plus_body_plus_net")])],
 }
 
 
