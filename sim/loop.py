@@ -1,7 +1,8 @@
 """The closed loop: sense -> plan -> act -> log, one episode.
 
 Success, collision and timeout follow the paper's code (ethz-asl/rmp_dl): success within 0.30 m of
-the goal, failure on collision, timeout after ``max_steps`` planner steps of 0.04 s. rmp_dl's
+the goal, failure on collision, timeout after ``max_steps`` planner steps of 0.04 s (and, ours, a
+failure when the planner's own state runs away, ``Outcome.DIVERGED``). rmp_dl's
 evaluation runs the default ``general_config.yml`` (``max_length: 2000``); its training config has
 1000, which every figure committed before the transfer study used (their scripts pass
 ``--max-steps 1000``). Long routes (a 40 m building) can scale the budget with the route:
@@ -41,6 +42,21 @@ class Outcome(enum.StrEnum):
     SUCCESS = "success"
     COLLISION = "collision"
     TIMEOUT = "timeout"
+    DIVERGED = "diverged"  # the planner's state left every physical range (``plausible_state``): a failure
+
+
+# Faster than any MAV flies by two orders of magnitude: a planner state beyond it has run away (the
+# quadrotor's reference, integrating ever larger commands near a wall, reached 1e250 m/s within
+# 0.3 s on bundlefusion_apt0; twenty-first session), and the loop ends the episode there.
+MAX_PLANNER_SPEED_MPS = 1e3
+
+
+def plausible_state(obs: Observation) -> bool:
+    """Whether the planner's position and velocity (3,) are finite and its speed below
+    ``MAX_PLANNER_SPEED_MPS``."""
+    v = np.asarray(obs.velocity_mps, float)
+    return bool(np.isfinite(obs.position_m).all() and np.isfinite(v).all()
+                and float(v @ v) < MAX_PLANNER_SPEED_MPS ** 2)
 
 
 @dataclass(frozen=True)
@@ -235,6 +251,9 @@ def run_episode(scene: Scene, planner: Planner, vehicle: Vehicle, sensor: RaySen
     outcome, series = Outcome.TIMEOUT, {}
     for k in range(max_steps):
         obs, ray_origin = senses.observe(vehicle, state, k)
+        if not plausible_state(obs):
+            outcome = Outcome.DIVERGED
+            break
         plan = planner.step(obs)
         state = vehicle.step(senses.command(plan.accel_mps2))
         path.append(state.position_m.copy())

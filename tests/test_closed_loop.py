@@ -174,7 +174,7 @@ def test_constant_push_into_the_wall_is_a_collision(wall_push):
 
 
 def test_outcome_words(pm_empty, wall_baseline, wall_push):
-    assert [o.value for o in Outcome] == ["success", "collision", "timeout"]
+    assert [o.value for o in Outcome] == ["success", "collision", "timeout", "diverged"]
     got = [r.outcome for r in (pm_empty, wall_push, wall_baseline)]
     assert got == [Outcome.SUCCESS, Outcome.COLLISION, Outcome.TIMEOUT]
     assert [str(o) for o in got] == ["success", "collision", "timeout"]
@@ -270,6 +270,20 @@ def test_query_times_are_the_planner_steps():
     assert r.outcome is Outcome.TIMEOUT and r.steps == 3 and len(r.query_s) == 3
     assert r.query_ms_mean >= 2.0 and r.query_ms_p95 >= 2.0
     np.testing.assert_array_equal(r.positions_m, np.tile([2.0, 2.0, 2.0], (4, 1)))
+
+
+@pytest.mark.parametrize("accel", [1e5, 4.9e4])
+def test_a_runaway_planner_state_ends_the_episode_as_diverged(accel):
+    """A command the point mass integrates to 2 km/s in one 40 ms step (trapezoid: (0 + a) / 2 *
+    dt) leaves the planner's next state outside every physical range: the loop ends the episode
+    there, one query flown, instead of passing the state to the planner. Just under the bound
+    (0.98 km/s) the second query is flown (and the third state diverges)."""
+    world = World("void", (0.0,) * 3, (4.0,) * 3, (Box((2.0, 2.0, 0.1), (4.0, 4.0, 0.2)),))
+    scene = Scene(WorldSpec("mjcf", "void"), world, (), compute_esdf(world))
+    v = make_vehicle("pointmass", scene)
+    r = run_episode(scene, ConstantPush([accel, 0.0, 0.0]), v, RaySensor(v.model, SensorConfig(n_rays=16)),
+                    [2.0, 2.0, 2.0], [3.0, 3.0, 3.0], EpisodeConfig(max_steps=5))
+    assert r.outcome is Outcome.DIVERGED and r.steps == (1 if accel > 5e4 else 2)
 
 
 U_BACK_X, U_DEPTH_M, U_WIDTH_M = 6.0, 2.0, 3.0           # back wall plane, arm length, opening
