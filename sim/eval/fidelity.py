@@ -115,7 +115,7 @@ def paired_files(path: Path, ref_path: Path) -> dict:
 def cell_summary(rows: list[dict], paper_rows: list[dict]) -> dict:
     """One cell's figures (module doc)."""
     n = len(rows)
-    count = {o: sum(r["outcome"] == o for r in rows) for o in ("success", "collision", "timeout")}
+    count = {o: sum(r["outcome"] == o for r in rows) for o in ("success", "collision", "timeout", "diverged")}
     ok = [r for r in rows if r["outcome"] == "success"]
     return {"n": n, **count, "success_rate": count["success"] / n if n else float("nan"),
             "ci95": wilson_interval(count["success"], n), "path_length_m": _float(ok, "path_length_m"),
@@ -161,10 +161,16 @@ def table(cells: dict[tuple[str, str], dict], rungs: list[Rung], planners: list[
             delta = "–" if rung.name == against.name or not p["n"] else \
                 f"{p['delta']:+.2f} [{_f(p['ci95'][0])}, {_f(p['ci95'][1])}] (n={p['n']})"
             lines.append(f"| {rung.name} | {rung.text} | {planner} | {c['n']} | {c['success_rate']:.2f} "
-                         f"[{lo:.2f}, {hi:.2f}] | {c['collision']} | {c['timeout']} | {delta} | "
+                         f"[{lo:.2f}, {hi:.2f}] | {_collisions(c)} | {c['timeout']} | {delta} | "
                          f"{p['lost']} / {p['gained']} | {p['p']:.3g} | {_f(c['path_length_m'])} | "
                          f"{_f(c['min_clearance_m'], 3)} | {_f(c['tracking_rms_m'], 3)} |")
     return "\n".join(lines) + "\n"
+
+
+def _collisions(cell: dict) -> str:
+    """The table's collision count, with the episodes whose planner state ran away beside it."""
+    n = cell.get("diverged", 0)
+    return f"{cell['collision']}" + (f" (+{n} diverged)" if n else "")
 
 
 def plot(cells: dict[tuple[str, str], dict], rungs: list[Rung], planners: list[str], out: Path,
