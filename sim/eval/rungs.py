@@ -95,6 +95,7 @@ MEMORY = (("planner.memory.horizon_s", 1.0),)
 BODY = (("planner.body.radius_m", 0.1),)  # the quadrotor's collision sphere (planner.sweep)
 PREDICT = (("loop.predict_latency", True),)  # latency compensation (sim.loop.Senses.predict)
 NET = (("planner.body.for_network", True),)  # the direction source reads the swept ranges too
+ENVELOPE = (("vehicle.params.accel_envelope", True),)  # the reference's command in the thrust envelope
 LEVERS = [
     Rung("point+body", "lever", "the paper's point mass; the obstacle policies keep the 0.1 m body "
          "clear (the body lever's own point-mass result)", BODY),
@@ -109,13 +110,15 @@ LEVERS = [
     Rung("full+body+predict", "lever",
          "as +body, the planner plans from the state its pending command leads to", FULL + BODY + PREDICT),
     Rung("full+body+predict+envelope", "lever", "as +predict, the reference flies the command held to "
-         "the thrust envelope", FULL + BODY + PREDICT + (("vehicle.params.accel_envelope", True),)),
+         "the thrust envelope", FULL + BODY + PREDICT + ENVELOPE),
     Rung("point+body+net", "lever", "as point+body, the network reads the swept-sphere ranges too",
          BODY + NET),
     Rung("radius+body+net", "lever", "as radius+body, the network reads the swept-sphere ranges too",
          DYNAMICS[1].overrides + BODY + NET),
     Rung("full+body+predict+net", "lever", "as full+body+predict, the network reads the swept-sphere "
          "ranges too", FULL + BODY + PREDICT + NET),
+    Rung("full+body+predict+net+envelope", "lever", "as full+body+predict+net, the reference flies the "
+         "command held to the thrust envelope", FULL + BODY + PREDICT + NET + ENVELOPE),
     Rung("depth_camera+memory", "lever", "depth camera with a 1 s ray memory (learned planners)",
          CAMERA + MEMORY),
     Rung("depth_camera+view", "lever", "depth camera, every policy on the binned 1 s memory",
