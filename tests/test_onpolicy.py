@@ -74,6 +74,9 @@ def test_config_checks_the_rung_and_its_label_and_matches_the_body_set():
     assert (net.inflation_m, net.body_radius_m) == (0.1, 0.1)      # the network reads the swept ranges
     plain = OnPolicyConfig(rung="full+body+predict", label_inflation_m=0.1).data_config()
     assert (plain.inflation_m, plain.body_radius_m) == (0.1, 0.0)  # the network reads the sensor's
+    point = OnPolicyConfig().manifest_config()             # a point-mass set keeps its earlier hash:
+    assert "rung" not in point["onpolicy"] and point["body_radius_m"] == 0.0   # as the manifest was
+    assert OnPolicyConfig(rung="full+body+predict+net").manifest_config()["onpolicy"]["rung"]
 
 
 def sensor_ranges_m(model: mujoco.MjModel, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:

@@ -38,6 +38,7 @@ from tqdm import tqdm
 
 from planner.learned import limit_threads
 from planner.registry import available_planners, make_planner
+from sim.configtree import identity_dict, later
 from sim.eval.rungs import RUNGS
 from training.dataset import (
     FORMAT_V1,
@@ -64,8 +65,8 @@ class OnPolicyConfig:
     offset: int = 3_000_000             # world-list offset: DAgger uses 0 .. 40_000 and 900_000
     seed: int = 0
     val_fraction: float = 0.1           # flights held out, chosen by world hash (as the dense set)
-    rung: str = ""                      # a fidelity rung to fly on (sim.eval.rungs); "": the point mass
-    label_inflation_m: float = 0.0      # the label field's obstacle growth (training.dataset --inflation)
+    rung: str = later("")               # a fidelity rung to fly on (sim.eval.rungs); "": the point mass
+    label_inflation_m: float = later(0.0)  # the label field's obstacle growth (training.dataset --inflation)
 
     def __post_init__(self) -> None:
         if self.planner not in available_planners():
@@ -87,6 +88,13 @@ class OnPolicyConfig:
         over = dict(RUNGS[self.rung].overrides)
         body = over.get("planner.body.radius_m", 0.0) if over.get("planner.body.for_network") else 0.0
         return DatasetConfig(inflation_m=self.label_inflation_m, body_radius_m=float(body))
+
+    def manifest_config(self) -> dict:
+        """The manifest's config, which names the set's hash: the dense config the shards match and
+        this config less its later fields at their defaults, so that every point-mass set keeps
+        the hash it was built with (its dense config written out whole, as it was then)."""
+        data = self.data_config().to_dict() if self.rung else asdict(DatasetConfig())
+        return data | {"onpolicy": identity_dict(self)}
 
 
 def kept_steps(valid: np.ndarray, stride: int, max_states: int) -> np.ndarray:
@@ -133,7 +141,7 @@ def _fly(job: tuple[OnPolicyConfig, str, int, str]) -> tuple[str, int, str]:
 
 def write_manifest(out: Path, cfg: OnPolicyConfig, worlds: list[tuple[str, int]]) -> dict:
     """``manifest.json`` of the flights' shards (train/validation by world hash)."""
-    data = cfg.data_config().to_dict() | {"onpolicy": asdict(cfg)}
+    data = cfg.manifest_config()
     h, entries = hashlib.sha256(json.dumps(data, sort_keys=True, default=list).encode()), []
     for world, _ in worlds:
         path = out / shard_name(world)

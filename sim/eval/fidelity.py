@@ -169,7 +169,7 @@ def table(cells: dict[tuple[str, str], dict], rungs: list[Rung], planners: list[
 
 def _collisions(cell: dict) -> str:
     """The table's collision count, with the episodes whose planner state ran away beside it."""
-    n = cell.get("diverged", 0)
+    n = cell["diverged"]
     return f"{cell['collision']}" + (f" (+{n} diverged)" if n else "")
 
 
