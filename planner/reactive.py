@@ -109,12 +109,14 @@ class RmpPlanner:
             raise RuntimeError(f"{self.name}: call reset() before step()")
         if self.view is not None:
             obs = self.view.view(obs)
-        if self.body_cfg.for_network:  # every term reads the swept ranges (as sim.eval.batch)
+        body, sensed = self.body_cfg, obs
+        if body.for_network:  # the network reads the body's swept ranges (as sim.eval.batch)
             obs = dataclasses.replace(obs, ray_distance_m=network_ranges(
-                obs.ray_dirs, obs.ray_distance_m, self.body_cfg, obs.max_range_m))
+                obs.ray_dirs, obs.ray_distance_m, body, obs.max_range_m))
+        if body.for_network and body.margin_m <= 0:  # the same ranges serve the obstacle policies
             ob = obstacle_policy_of(obs, self.obstacle_cfg)
-        else:
-            ob = obstacle_policy_of(obs, self.obstacle_cfg, body_radius_m=self.body_cfg.radius_m)
+        else:  # the body and its tracking margin (planner.sweep.BodyConfig)
+            ob = obstacle_policy_of(sensed, self.obstacle_cfg, body_radius_m=body.obstacle_radius_m)
         y, outputs = self.direction_source.direction(obs, self._goal_m)
         f_goal, A_goal = goal_policy(obs.position_m, obs.velocity_mps, self._goal_m, self.goal_cfg, y)
         accel_obs, accel = self._resolve(ob.Af, ob.A, f_goal, A_goal)

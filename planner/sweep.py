@@ -46,15 +46,26 @@ class BodyConfig:
     policies read the swept ranges; a network's input stays the sensor's ranges it was trained on,
     unless ``for_network``: then the direction source reads the swept ranges too, exact to the
     sensor's range (``network_ranges``), the world as the body's centre sees it (configuration
-    space), so that a learned planner's guidance points where the body fits.
+    space), so that a learned planner's guidance points where the body fits. ``margin_m`` is
+    extra clearance for the obstacle policies alone (a tracking margin: the body strays from
+    the reference by the tracking error, median 0.026 m in full realism on sphere_box:120); the
+    network still reads ``radius_m``'s ranges, the configuration space it was trained on.
     """
 
     radius_m: float = 0.0
     for_network: bool = later_field(False)   # fourteenth session; off: every recorded hash stands
+    margin_m: float = later_field(0.0)       # twenty-second session; 0: every recorded hash stands
+
+    @property
+    def obstacle_radius_m(self) -> float:
+        """The sphere (m) the obstacle policies keep clear: the body and its tracking margin."""
+        return self.radius_m + self.margin_m
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.radius_m) and self.radius_m >= 0):
             raise ValueError(f"BodyConfig.radius_m must be finite and >= 0, got {self.radius_m}")
+        if not (np.isfinite(self.margin_m) and self.margin_m >= 0):
+            raise ValueError(f"BodyConfig.margin_m must be finite and >= 0, got {self.margin_m}")
         if not isinstance(self.for_network, bool):
             raise ValueError(f"BodyConfig.for_network must be a bool, got {self.for_network!r}")
 

@@ -174,15 +174,19 @@ EVERY_10 = StallConfig(window_steps=10, min_progress_m=5.0)
 NET_BODY = BodyConfig(0.1, for_network=True)
 NET_BODY_SETS = (("planner.body.radius_m", "0.1"), ("planner.body.for_network", "true"),
                  ("vehicle.params.robot_radius_m", "0.1"))
+# ... with a 0.03 m tracking margin for the obstacle policies alone (the ``+margin3`` rungs)
+MARGIN_BODY = BodyConfig(0.1, for_network=True, margin_m=0.03)
+MARGIN_SETS = (*NET_BODY_SETS, ("planner.body.margin_m", "0.03"))
 
 
 @pytest.mark.parametrize("name, steps, stall, body", [
     ("ffn", "80", None, None), ("rnn_modes", "50", None, None), ("ffn_trail", "60", None, None),
-    ("ffn_stall", "60", EVERY_10, None), ("ffn", "80", None, NET_BODY)])
+    ("ffn_stall", "60", EVERY_10, None), ("ffn", "80", None, NET_BODY), ("ffn", "80", None, MARGIN_BODY)])
 def test_float64_network_batch_reproduces_the_loop(episodes, name, steps, stall, body):
     """One torch forward of the batch (LSTM state and mode choice per episode) in float64 against the
     float64 batch-1 forward, episode by episode."""
-    cfg = _cfg(name, ("loop.max_steps", steps), *(NET_BODY_SETS if body else ()))
+    sets = () if body is None else MARGIN_SETS if body.margin_m else NET_BODY_SETS
+    cfg = _cfg(name, ("loop.max_steps", steps), *sets)
     proto = make_planner(name, **({"stall": stall} if stall else {}), **({"body": body} if body else {}))
     model64 = copy.deepcopy(proto.direction_source.model).double()
 

@@ -18,7 +18,7 @@ from scenes.mjcf import RAY_GROUPS
 from scenes.scene import load_scene
 from sim.config import resolve_config
 from sim.eval.fidelity import Study, cell_config, lever_applies
-from sim.eval.rungs import GROUPS, RUNGS, select_rungs
+from sim.eval.rungs import GROUPS, LEVERED_LADDER, QUAD_LADDER, RUNGS, select_rungs
 from sim.fidelity import main as fidelity_main
 from sim.loop import EpisodeConfig, Senses, StateNoiseConfig, run_episode
 from sim.sensing.patterns import camera_grid, pattern_directions
@@ -329,6 +329,25 @@ def test_new_fields_leave_earlier_config_hashes_alone():
                             ("sensor.pattern", "lidar")])
     assert lidar.identity_hash() != base.identity_hash()
     assert "pattern" in lidar.identity()["sensor"] and "pattern" not in base.identity()["sensor"]
+
+
+def test_levered_ladder_adds_only_the_body_levers():
+    """Each rung of the ``levered`` group is its quadrotor rung plus the 0.1 m body in the policies
+    and the network, with latency compensation exactly where the rung has latency; its top is the
+    committed full-realism lever rung (the hash in results/fidelity/sb120's CSV)."""
+    study = Study("sphere_box:120", max_steps=1000)
+    for base, lev in zip(QUAD_LADDER, LEVERED_LADDER, strict=False):
+        b, c = cell_config(study, base, "ffn"), cell_config(study, lev, "ffn")
+        assert c.vehicle == b.vehicle and c.sensor == b.sensor
+        assert (c.planner.body.radius_m, c.planner.body.for_network) == (0.1, True)
+        assert c.loop.predict_latency == (b.loop.latency_steps > 0)
+    assert len(LEVERED_LADDER) == len(QUAD_LADDER) - 1
+    assert GROUPS["levered"][-1] == "full+body+predict+net"
+    top = cell_config(study, RUNGS["full+body+predict+net"], "ffn_body64_hold")
+    assert top.identity_hash() == "155a3988d8c6fbf0"
+    margin = cell_config(study, RUNGS["full+body+predict+net+margin3"], "ffn_body64_hold")
+    assert margin.planner.body.obstacle_radius_m == pytest.approx(0.13)
+    assert margin.identity_hash() != top.identity_hash()
 
 
 def test_every_rung_resolves_for_every_planner_kind():

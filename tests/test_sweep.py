@@ -192,3 +192,34 @@ def test_for_network_hands_the_direction_source_the_uncut_swept_ranges():
     np.testing.assert_allclose(terms[0].A, terms[1].A, rtol=1e-12, atol=1e-15)
     with pytest.raises(ValueError, match="for_network"):
         BodyConfig(R, for_network=1)
+
+
+def test_margin_widens_only_the_obstacle_policy_sphere():
+    """``BodyConfig.margin_m`` (the ``+marginN`` rungs): the obstacle term reads the ranges of the
+    sphere of radius + margin (against a plane at 0.3 m, the head-on ray reads 0.3 - 0.13 m, the
+    inflated plane's analytic range), while the direction source keeps the body's own swept ranges;
+    margin 0 leaves the config's identity and the planner's step as they were."""
+    dirs = halton_directions(1024)
+    obs = Observation(np.zeros(3), np.zeros(3), dirs, _wall(dirs, 0.3), MISS)
+    src = _Recording()
+    body = BodyConfig(R, for_network=True, margin_m=0.03)
+    planner = RmpPlanner("baseline", src, body=body)
+    planner.reset(None, np.array([5.0, 0.0, 0.0]))
+    got = planner.step(obs).terms[0]
+    wide = swept_sphere_ranges(dirs, obs.ray_distance_m, R + 0.03, MISS, 2.4)
+    down = int(np.argmax(-dirs[:, 2]))
+    assert wide[down] == pytest.approx(0.3 - 0.13, abs=0.01)
+    want = raycast_obstacle_policy(dirs, wide, obs.velocity_mps, planner.obstacle_cfg, MISS)
+    np.testing.assert_allclose(got.A, want.A, rtol=1e-12)
+    np.testing.assert_allclose(src.seen[-1], _brute(dirs, obs.ray_distance_m, R), rtol=0, atol=1e-12)
+    narrow = RmpPlanner("baseline", StraightLineDirection(), body=BodyConfig(R, for_network=True))
+    narrow.reset(None, np.array([5.0, 0.0, 0.0]))
+    assert np.trace(got.A) > 1.05 * np.trace(narrow.step(obs).terms[0].A)   # nearer: more weight
+    plain = resolve_config([("planner.name", "baseline"), ("planner.body.radius_m", "0.1")])
+    zero = resolve_config([("planner.name", "baseline"), ("planner.body.radius_m", "0.1"),
+                           ("planner.body.margin_m", "0")])
+    wider = resolve_config([("planner.name", "baseline"), ("planner.body.radius_m", "0.1"),
+                            ("planner.body.margin_m", "0.03")])
+    assert zero.identity_hash() == plain.identity_hash() != wider.identity_hash()
+    with pytest.raises(ValueError, match="margin_m"):
+        BodyConfig(R, margin_m=-0.01)

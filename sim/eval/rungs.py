@@ -27,10 +27,14 @@ in the obstacle policies (rays read clearance, ``sensor.robot_radius_m``: the 0.
 ranges the body's sphere can travel, ``planner.sweep``, while a network reads the sensor's);
 ``+predict``: the planner plans from the state its commands in flight lead to (latency
 compensation, ``sim.loop.Senses.predict``); ``+envelope``: the quadrotor's reference flies the
-command held to the airframe's thrust envelope (``control.thrust_envelope``); and the learned planners'
-ray memory (``planner.raymemory``), for the network's input only or, ``for_obstacles``, as the
-view every policy of the planner reads (the baseline included). An override of a planner section
-applies only to planners that have that section (``planner.registry.planner_parameters``).
+command held to the airframe's thrust envelope (``control.thrust_envelope``); ``+marginN``: the
+obstacle policies keep N cm of tracking margin beyond the body (``BodyConfig.margin_m``); and the
+learned planners' ray memory (``planner.raymemory``), for the network's input only or,
+``for_obstacles``, as the view every policy of the planner reads (the baseline included). The
+``levered`` group flies the quadrotor ladder again with the body levers on every step
+(``LEVERED_LADDER``), pricing each piece of realism for the planner that flies it best. An
+override of a planner section applies only to planners that have that section
+(``planner.registry.planner_parameters``).
 """
 
 from __future__ import annotations
@@ -96,6 +100,11 @@ BODY = (("planner.body.radius_m", 0.1),)  # the quadrotor's collision sphere (pl
 PREDICT = (("loop.predict_latency", True),)  # latency compensation (sim.loop.Senses.predict)
 NET = (("planner.body.for_network", True),)  # the direction source reads the swept ranges too
 ENVELOPE = (("vehicle.params.accel_envelope", True),)  # the reference's command in the thrust envelope
+# A tracking margin for the obstacle policies alone (``BodyConfig.margin_m``; the network keeps the
+# body's 0.1 m configuration space): about one and two median tracking RMS of full realism on
+# sphere_box:120 (0.026 m, the committed full+body+predict+net cells), chosen between on a tuning
+# split (results/fidelity/margin/).
+MARGINS_M = {"margin3": 0.03, "margin6": 0.06}
 LEVERS = [
     Rung("point+body", "lever", "the paper's point mass; the obstacle policies keep the 0.1 m body "
          "clear (the body lever's own point-mass result)", BODY),
@@ -119,6 +128,11 @@ LEVERS = [
          "ranges too", FULL + BODY + PREDICT + NET),
     Rung("full+body+predict+net+envelope", "lever", "as full+body+predict+net, the reference flies the "
          "command held to the thrust envelope", FULL + BODY + PREDICT + NET + ENVELOPE),
+    *[Rung(f"{base}+{tag}", "lever", f"as {base}, the obstacle policies keep a {m:.2f} m tracking "
+           "margin beyond the body", ov + (("planner.body.margin_m", m),))
+      for tag, m in MARGINS_M.items()
+      for base, ov in (("point+body+net", BODY + NET),
+                       ("full+body+predict+net", FULL + BODY + PREDICT + NET))],
     Rung("depth_camera+memory", "lever", "depth camera with a 1 s ray memory (learned planners)",
          CAMERA + MEMORY),
     Rung("depth_camera+view", "lever", "depth camera, every policy on the binned 1 s memory",
@@ -128,10 +142,24 @@ LEVERS = [
     Rung("rate_10hz+memory", "lever", "10 Hz frames re-projected by odometry (learned planners)",
          (("loop.sensor_rate_hz", 10.0),) + MEMORY),
 ]
-RUNGS = {r.name: r for r in DYNAMICS + QUAD_LADDER + SENSING + LEVERS}
+# The quadrotor ladder again with the best planner's levers (body, network on its configuration
+# space, and latency compensation once there is latency): what each step of realism costs the
+# levered planner (twenty-second session; full+body+predict+net is its top).
+def _levered(rung: Rung) -> Rung:
+    """``rung`` with the body levers, latency compensation where it has latency."""
+    delayed = any(key == "loop.latency_steps" for key, _ in rung.overrides)
+    name = f"{rung.name}+body{'+predict' if delayed else ''}+net"
+    return Rung(name, "lever", f"{rung.text}; with the body levers",
+                rung.overrides + BODY + (PREDICT if delayed else ()) + NET)
+
+
+LEVERED_LADDER = [_levered(r) for r in QUAD_LADDER[:-1]]  # the top, full+body+predict+net, is in LEVERS
+RUNGS = {r.name: r for r in DYNAMICS + QUAD_LADDER + SENSING + LEVERS + LEVERED_LADDER}
 GROUPS = {"dynamics": [r.name for r in DYNAMICS + QUAD_LADDER],
           "sensing": ["paper"] + [r.name for r in SENSING],
           "levers": ["paper", "full"] + [r.name for r in LEVERS],
+          "levered": ["paper", "point+body+net", *[r.name for r in LEVERED_LADDER],
+                      "full+body+predict+net"],
           "scan": ["paper", "full", "full+radius", "depth_camera"]}  # for scans (5-40 s per episode)
 
 
