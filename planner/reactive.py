@@ -113,7 +113,7 @@ class RmpPlanner:
         if body.for_network:  # the network reads the body's swept ranges (as sim.eval.batch)
             obs = dataclasses.replace(obs, ray_distance_m=network_ranges(
                 obs.ray_dirs, obs.ray_distance_m, body, obs.max_range_m))
-        if body.for_network and body.margin_m <= 0:  # the same ranges serve the obstacle policies
+        if body.obstacles_read_network_ranges:  # the same ranges serve the obstacle policies
             ob = obstacle_policy_of(obs, self.obstacle_cfg)
         else:  # the body and its tracking margin (planner.sweep.BodyConfig)
             ob = obstacle_policy_of(sensed, self.obstacle_cfg, body_radius_m=body.obstacle_radius_m)

@@ -61,6 +61,11 @@ class BodyConfig:
         """The sphere (m) the obstacle policies keep clear: the body and its tracking margin."""
         return self.radius_m + self.margin_m
 
+    @property
+    def obstacles_read_network_ranges(self) -> bool:
+        """Whether the obstacle policies read the network's swept ranges (``for_network``, no margin)."""
+        return self.for_network and self.margin_m <= 0
+
     def __post_init__(self) -> None:
         if not (np.isfinite(self.radius_m) and self.radius_m >= 0):
             raise ValueError(f"BodyConfig.radius_m must be finite and >= 0, got {self.radius_m}")

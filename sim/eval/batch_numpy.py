@@ -219,15 +219,14 @@ class NumpyPlan:
 
     def __call__(self, lanes, x, v, dist, goal, time_s) -> tuple[np.ndarray, dict]:
         p, rmax = self.p, self.max_range_m
-        body = p.body_cfg
-        if body.for_network and body.margin_m <= 0:  # every term reads the swept ranges
+        body, sensed = p.body_cfg, dist
+        if body.for_network:  # the network reads the body's swept ranges (``RmpPlanner.step``)
             dist = np.stack([network_ranges(self.dirs, d, body, rmax) for d in dist])
+        if body.obstacles_read_network_ranges:
             Af, A = obstacle_batch(self.dirs, dist, v, p.obstacle_cfg, rmax)
-        else:  # the policies keep the body and its margin clear (``RmpPlanner.step``)
-            swept = swept_batch(self.dirs, dist, body.obstacle_radius_m, p.obstacle_cfg, rmax)
+        else:  # the policies keep the body and its margin clear
+            swept = swept_batch(self.dirs, sensed, body.obstacle_radius_m, p.obstacle_cfg, rmax)
             Af, A = obstacle_batch(self.dirs, swept, v, p.obstacle_cfg, rmax)
-            if body.for_network:
-                dist = np.stack([network_ranges(self.dirs, d, body, rmax) for d in dist])
         y, series = self.directions(lanes, x, v, dist, goal, time_s)
         f_goal = goal_batch(x, v, goal, y, p.goal_cfg)
         return resolve_batch(Af, A, f_goal, p.rmp_cfg.rtol, p.rmp_cfg.atol), series
