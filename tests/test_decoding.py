@@ -270,6 +270,8 @@ def test_ensemble_planners_mix_the_shipped_weights_they_name(shipped_ffn):
     p = make_planner("ffn_ens_trail")
     assert p.name == "ffn_ens_trail" and p.direction_source.trail_cfg == TRAIL
     assert len(p.direction_source._np.members) == 2
+    assert ENSEMBLES["ffn_bens"] == ("ffn_body64", "ffn_body128")   # the body-aware pair (issue 14)
+    assert planner_identity("ffn_bens_hold") == f"{weights_id('ffn_body64')}+{weights_id('ffn_body128')}"
 
 
 # ------------------------------------------------------------------ the breadcrumb trail (*_trail)
