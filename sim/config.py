@@ -59,6 +59,9 @@ class WorldConfig:
     seed: int = 0
     field: FieldConfig = DEFAULT_FIELD
     sampling: SamplingConfig = DEFAULT_SAMPLING
+    # another draw of each episode's randomness (ray noise and dropouts, state noise, wind and its
+    # gusts) over the same starts and goals: 0 is every recorded run's (twenty-third session)
+    noise_draw: int = later(0)
 
     def __post_init__(self) -> None:
         if self.protocol not in PROTOCOLS:

@@ -350,6 +350,25 @@ def test_levered_ladder_adds_only_the_body_levers():
     assert margin.identity_hash() != top.identity_hash()
 
 
+def test_noise_draw_redraws_the_noise_over_the_same_episodes():
+    """``world.noise_draw`` 0 is the recorded noise stream (the committed full-realism cell's hash
+    stands); another draw changes the stream (ray noise, state noise, wind) but not the start/goal."""
+    from dataclasses import replace
+
+    from sim.eval.flight import episode_of, noise_rng
+    study = Study("sphere_box:120", max_steps=1000)
+    top = replace(cell_config(study, RUNGS["full+body+predict+net"], "ffn_body64_hold"), episode=3)
+    assert top.world.noise_draw == 0 and top.identity_hash() == "155a3988d8c6fbf0"
+    other = replace(top, world=replace(top.world, noise_draw=1))
+    assert other.identity_hash() != top.identity_hash()
+    recorded = noise_rng(top).standard_normal(4)
+    np.testing.assert_array_equal(recorded, np.random.default_rng([0, 3, 1]).standard_normal(4))
+    assert np.abs(noise_rng(other).standard_normal(4) - recorded).min() > 1e-6
+    a, b = episode_of(top), episode_of(other)
+    np.testing.assert_array_equal(a.start_m, b.start_m)
+    np.testing.assert_array_equal(a.goal_m, b.goal_m)
+
+
 def test_every_rung_resolves_for_every_planner_kind():
     study = Study("sphere_box:120")
     for rung in RUNGS.values():

@@ -22,8 +22,10 @@ from sim.vehicles import Vehicle, make_vehicle
 
 
 def noise_rng(cfg: RunConfig) -> np.random.Generator:
-    """The sensor-noise stream of an episode, independent of the start/goal stream."""
-    return np.random.default_rng([cfg.world.seed, cfg.episode, 1])
+    """The episode's noise stream (the sensor's draws; state noise and wind from its children),
+    independent of the start/goal stream; ``world.noise_draw`` > 0 draws it anew."""
+    draw = [cfg.world.noise_draw] if cfg.world.noise_draw else []
+    return np.random.default_rng([cfg.world.seed, cfg.episode, 1, *draw])
 
 
 def episode_of(cfg: RunConfig, progress: bool = False) -> Episode:
