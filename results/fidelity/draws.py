@@ -12,11 +12,12 @@ body's, one that fails in some is the draw's.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+
+from pairs import cli  # noqa: E402  (results/fidelity/pairs.py, beside this script)
 
 from sim.eval.fidelity import paired_files  # noqa: E402
 from sim.eval.runner import read_rows  # noqa: E402
@@ -48,18 +49,5 @@ def report(ref: Path, draws: list[Path]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("ref", type=Path)
-    ap.add_argument("draws", type=Path, nargs="+")
-    ap.add_argument("--out", type=Path)
-    args = ap.parse_args()
-    text = report(args.ref, args.draws)
-    if args.out:
-        args.out.write_text(text)
-    print(text, end="")
-    return 0
-
-
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli(__doc__, report))

@@ -43,13 +43,18 @@ def row(ref: Path, cell: Path) -> str:
             f"| {_median(common, True)} / {_median(common, False)} | {same} |")
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def table(ref: Path, cells: list[Path]) -> str:
+    return "\n".join([HEAD, *(row(ref, c) for c in cells)]) + "\n"
+
+
+def cli(doc: str, build) -> int:
+    """``REF CELL... [--out FILE]``: print ``build(REF, CELLS)`` (markdown) and write it to FILE."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("ref", type=Path)
     ap.add_argument("cells", type=Path, nargs="+")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
-    text = "\n".join([HEAD, *(row(args.ref, c) for c in args.cells)]) + "\n"
+    text = build(args.ref, args.cells)
     if args.out:
         args.out.write_text(text)
     print(text, end="")
@@ -57,4 +62,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli(__doc__, table))
