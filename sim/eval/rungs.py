@@ -103,7 +103,7 @@ ENVELOPE = (("vehicle.params.accel_envelope", True),)  # the reference's command
 # A tracking margin for the obstacle policies alone (``BodyConfig.margin_m``; the network keeps the
 # body's 0.1 m configuration space): about one and two median tracking RMS of full realism on
 # sphere_box:120 (0.026 m, the committed full+body+predict+net cells), chosen between on a tuning
-# split (results/fidelity/margin/).
+# split (results/fidelity/sb120_tune/).
 MARGINS_M = {"margin3": 0.03, "margin6": 0.06}
 LEVERS = [
     Rung("point+body", "lever", "the paper's point mass; the obstacle policies keep the 0.1 m body "
