@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from numba import njit
 
-from planner.base import Observation, PlanOutput, VectorOutput
+from planner.base import Observation, PlanOutput, VectorOutput, later_field
 from planner.rmp import soft_norm_h
 from planner.sweep import swept_sphere_ranges
 
@@ -69,6 +69,11 @@ class GoalConfig:
     beta: float = 15.0             # velocity damping β (1/s)
     c_soft: float = 0.2            # soft-norm constant c_softmax (m)
     direct_radius_m: float = 0.4   # within this of the goal, guided policies use x_g − x (rmp_dl)
+    # the fidelity study's turn-rate lever (issue 14, twenty-fourth session; not rmp_dl's): a guided
+    # direction ŷ turns toward its source's at most this fast (rad/s; 0 = at once, every recorded hash
+    # stands). A network switching modes flips ŷ in one step, so f jumps by up to 2α: a point mass
+    # follows, a quadrotor's attitude loop lags and the body leaves its reference (``turn_toward``).
+    turn_rate_max_radps: float = later_field(0.0)
 
     def __post_init__(self) -> None:
         check_finite_fields(self, positive=("c_soft",))
@@ -253,6 +258,27 @@ def goal_policy(position_m: np.ndarray, velocity_mps: np.ndarray, goal_m: np.nda
     f = _goal_accel(_vec3(position_m), _vec3(velocity_mps), _vec3(goal_m), _vec3(direction),
                     direction is not None, cfg.alpha, cfg.beta, cfg.c_soft, cfg.direct_radius_m)
     return f, IDENTITY3
+
+
+def turn_toward(previous: np.ndarray, direction: np.ndarray, max_angle_rad: float) -> np.ndarray:
+    """The unit vector (3,) ``previous`` (unit, 3,) turned toward ``direction`` (3,) by at most
+    ``max_angle_rad``, in the plane the two span: ``direction`` normalised when it lies within the
+    angle. A zero ``direction`` (undefined: pure damping) passes through unchanged; an exactly
+    opposite one turns about the horizontal axis normal to ``previous`` (about x for a vertical one).
+    """
+    n = float(np.linalg.norm(direction))
+    if n < 1e-9:
+        return np.asarray(direction, float)
+    u = np.asarray(direction, float) / n
+    c = float(np.clip(previous @ u, -1.0, 1.0))
+    if np.arccos(c) <= max_angle_rad:
+        return u
+    w = u - c * previous
+    if float(np.linalg.norm(w)) < 1e-9:  # opposite: any normal turns it; pick a deterministic one
+        w = np.cross(previous, [0.0, 0.0, 1.0])
+        w = w if float(np.linalg.norm(w)) > 1e-9 else np.cross(previous, [1.0, 0.0, 0.0])
+    w = w / np.linalg.norm(w)
+    return np.cos(max_angle_rad) * previous + np.sin(max_angle_rad) * w
 
 
 # ---------------------------------------------------------------- direction sources

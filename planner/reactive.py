@@ -30,6 +30,7 @@ from planner.policies import (
     goal_policy,
     obstacle_policy_of,
     raycast_obstacle_policy,
+    turn_toward,
 )
 from planner.raymemory import DEFAULT_MEMORY, RayMemory, RayMemoryConfig
 from planner.registry import register
@@ -73,6 +74,7 @@ class RmpPlanner:
         self.goal_cfg = goal
         self.rmp_cfg = rmp
         self._goal_m: np.ndarray | None = None
+        self._turned: tuple[float, np.ndarray] | None = None  # (time s, ŷ (3,)) of the last step
         compile_step_kernels()
 
     def reset(self, scene: Scene | None, goal_m, geodesic: GeodesicField | None = None) -> None:
@@ -88,6 +90,7 @@ class RmpPlanner:
         if self.view is not None:
             self.view.reset()
         self._goal_m = goal
+        self._turned = None
 
     def memory_bytes(self) -> int:
         """What the planner holds beyond a reading (weights or map; ``DirectionSource.memory_bytes``)."""
@@ -118,11 +121,24 @@ class RmpPlanner:
         else:  # the body and its tracking margin (planner.sweep.BodyConfig)
             ob = obstacle_policy_of(sensed, self.obstacle_cfg, body_radius_m=body.obstacle_radius_m)
         y, outputs = self.direction_source.direction(obs, self._goal_m)
+        y = self._turn_limited(y, obs.time_s)
         f_goal, A_goal = goal_policy(obs.position_m, obs.velocity_mps, self._goal_m, self.goal_cfg, y)
         accel_obs, accel = self._resolve(ob.Af, ob.A, f_goal, A_goal)
         terms = (PolicyTerm("obstacle", accel_obs, ob.A, accel_obs),
                  PolicyTerm("goal", f_goal, A_goal, f_goal))  # A_goal = I: resolves to f_goal
         return PlanStep(accel, terms, time.perf_counter() - t0, outputs)
+
+    def _turn_limited(self, y: np.ndarray | None, time_s: float) -> np.ndarray | None:
+        """The guided direction ``y`` (3,) turned from the last step's by at most
+        ``goal.turn_rate_max_radps`` times the time since (``policies.turn_toward``); unchanged with
+        the rate 0, an unguided (None) or undefined (zero) direction, or on an episode's first step."""
+        rate = self.goal_cfg.turn_rate_max_radps
+        if rate <= 0 or y is None or float(np.linalg.norm(y)) < 1e-9:
+            return y
+        if self._turned is not None and time_s > self._turned[0]:
+            y = turn_toward(self._turned[1], y, rate * (time_s - self._turned[0]))
+        self._turned = (time_s, y / np.linalg.norm(y))
+        return y
 
     def _resolve(self, Af_obs: np.ndarray, A_obs: np.ndarray, f_goal: np.ndarray,
                  A_goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -412,8 +412,9 @@ def test_batch_backend_refuses_what_only_the_loop_flies():
     plain = resolve_config([("world.spec", "sphere_box:120"), ("planner.name", "baseline")])
     assert fidelity_keys(plain) == []
     late = resolve_config([("world.spec", "sphere_box:120"), ("planner.name", "baseline"),
-                           ("loop.latency_steps", 1), ("sensor.pattern", "lidar")])
-    with pytest.raises(ConfigError, match="loop.latency_steps, sensor.pattern"):
+                           ("loop.latency_steps", 1), ("sensor.pattern", "lidar"),
+                           ("planner.goal.turn_rate_max_radps", 4.0)])
+    with pytest.raises(ConfigError, match="loop.latency_steps, planner.goal.turn_rate_max_radps, sensor.pattern"):
         check_supported(late, build_planner(late.planner))
 
 

@@ -13,9 +13,11 @@ from planner.policies import (
     DEFAULT_OBSTACLE,
     EXPERT_OBSTACLE,
     IDENTITY3,
+    GoalConfig,
     ObstacleConfig,
     goal_policy,
     raycast_obstacle_policy,
+    turn_toward,
 )
 from planner.registry import (
     AVAILABLE,
@@ -196,6 +198,61 @@ def test_guided_goal_policy_uses_direction_and_switches_near_goal():
     near = np.array([2.7, 0.0, 0.0])  # 0.3 m < 0.4 m: straight to the goal
     f, _ = goal_policy(near, v, g, DEFAULT_GOAL, np.array([0.0, 1.0, 0.0]))
     np.testing.assert_allclose(f, [10.0 * 0.3 / h_ref(0.3), 0.0, 0.0], rtol=1e-13)
+
+
+def test_turn_toward_hand_cases():
+    x, y = np.array([1.0, 0.0, 0.0]), np.array([0.0, 2.0, 0.0])
+    np.testing.assert_allclose(turn_toward(x, y, 0.1), [math.cos(0.1), math.sin(0.1), 0.0], rtol=1e-12)
+    np.testing.assert_allclose(turn_toward(x, y, math.pi / 2), [0.0, 1.0, 0.0], atol=1e-12)  # within: ŷ
+    back = turn_toward(x, -x, 0.3)  # opposite: about the horizontal normal x × e_z = -e_y
+    np.testing.assert_allclose(back, [math.cos(0.3), -math.sin(0.3), 0.0], rtol=1e-12)
+    up = np.array([0.0, 0.0, 1.0])  # vertical: about up × e_x = +e_y
+    np.testing.assert_allclose(turn_toward(up, -up, 0.3), [0.0, math.sin(0.3), math.cos(0.3)], rtol=1e-12)
+    np.testing.assert_array_equal(turn_toward(x, np.zeros(3), 0.1), np.zeros(3))  # undefined: unchanged
+
+
+class ScriptedDirection:
+    """A direction source replaying ``dirs`` (3,) one per step (the network's mode switches)."""
+
+    needs_geodesic = False
+
+    def __init__(self, dirs):
+        self.dirs, self.k = [np.asarray(d, float) for d in dirs], 0
+
+    def reset(self, scene, goal_m, geodesic) -> None:
+        self.k = 0
+
+    def direction(self, obs, goal_m):
+        self.k += 1
+        return self.dirs[self.k - 1], ()
+
+    def memory_bytes(self) -> int:
+        return 0
+
+
+def test_turn_rate_limit_bounds_the_goal_direction_per_step():
+    from planner.reactive import RmpPlanner
+
+    goal, scale = np.array([5.0, 0.0, 0.0]), 10.0 * 5.0 / h_ref(5.0)  # at rest at the origin: f = α 5 ŷ / h(5)
+    flips = [(1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (-1.0, 0.0, 0.0)]
+    limited = RmpPlanner("t", ScriptedDirection(flips), goal=GoalConfig(turn_rate_max_radps=2.0))
+    free = RmpPlanner("f", ScriptedDirection(flips))
+    for p in (limited, free):
+        p.reset(None, goal)
+    at = [obs() for _ in range(3)]
+    times = (0.0, 0.04, 1.64)  # 2 rad/s x 0.04 s = 0.08 rad; then 3.2 rad >= the pi - 0.08 left
+    steps = [[p.step(Observation(o.position_m, o.velocity_mps, o.ray_dirs, o.ray_distance_m, 10.0, t))
+              for o, t in zip(at, times)] for p in (limited, free)]
+    lim, fr = ([s.accel_mps2 for s in run] for run in steps)
+    np.testing.assert_allclose(lim[0], [scale, 0, 0], rtol=1e-12)
+    np.testing.assert_allclose(lim[1], scale * np.array([math.cos(0.08), -math.sin(0.08), 0.0]), rtol=1e-12)
+    np.testing.assert_allclose(lim[2], [-scale, 0, 0], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fr[1], [-scale, 0, 0], rtol=1e-12)  # rate 0: the flip in one step
+    limited.reset(None, goal)  # a new episode starts from its source's first direction
+    step = limited.step(Observation(np.zeros(3), np.zeros(3), at[0].ray_dirs, at[0].ray_distance_m, 10.0, 5.0))
+    np.testing.assert_allclose(step.accel_mps2, [scale, 0, 0], rtol=1e-12)
+    with pytest.raises(ValueError, match="turn_rate_max_radps"):
+        GoalConfig(turn_rate_max_radps=-1.0)
 
 
 # ------------------------------------------------------------------ planners

@@ -50,6 +50,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import torch
 
+from planner.policies import GoalConfig
 from planner.reactive import RmpPlanner
 from sim.config import RunConfig
 from sim.configtree import ConfigError, identity_dict
@@ -116,9 +117,10 @@ def check_supported(cfg: RunConfig, planner) -> None:
 
 def fidelity_keys(cfg: RunConfig) -> list[str]:
     """The fidelity study's settings (issue 14) a run turns on, which only ``sim.loop`` flies: the
-    ``later`` fields of the sensor, loop and point mass away from their defaults."""
+    ``later`` fields of the sensor, loop, point mass and goal policy away from their defaults."""
     parts = {"sensor": (cfg.sensor, SensorConfig()), "loop": (cfg.loop, EpisodeConfig()),
-             "vehicle.params": (cfg.vehicle.params, PointMassConfig())}
+             "vehicle.params": (cfg.vehicle.params, PointMassConfig()),
+             "planner.goal": (cfg.planner.goal or GoalConfig(), GoalConfig())}
     keys = []
     for name, (have, default) in parts.items():
         mine, base = identity_dict(have), identity_dict(default)

@@ -105,6 +105,10 @@ ENVELOPE = (("vehicle.params.accel_envelope", True),)  # the reference's command
 # sphere_box:120 (0.026 m, the committed full+body+predict+net cells), chosen between on a tuning
 # split (results/fidelity/sb120_tune/).
 MARGINS_M = {"margin3": 0.03, "margin6": 0.06}
+# A turn-rate limit on the guided direction (``GoalConfig.turn_rate_max_radps``, twenty-fourth
+# session): a network's mode switch turns the goal policy's direction over 1.6, 0.8 or 0.4 s per
+# 180 deg instead of one planner step; chosen between on the tuning split.
+TURN_RATES_RADPS = {"turn2": 2.0, "turn4": 4.0, "turn8": 8.0}
 LEVERS = [
     Rung("point+body", "lever", "the paper's point mass; the obstacle policies keep the 0.1 m body "
          "clear (the body lever's own point-mass result)", BODY),
@@ -131,6 +135,11 @@ LEVERS = [
     *[Rung(f"{base}+{tag}", "lever", f"as {base}, the obstacle policies keep a {m:.2f} m tracking "
            "margin beyond the body", ov + (("planner.body.margin_m", m),))
       for tag, m in MARGINS_M.items()
+      for base, ov in (("point+body+net", BODY + NET),
+                       ("full+body+predict+net", FULL + BODY + PREDICT + NET))],
+    *[Rung(f"{base}+{tag}", "lever", f"as {base}, the guided direction turns at most {w:.0f} rad/s",
+           ov + (("planner.goal.turn_rate_max_radps", w),))
+      for tag, w in TURN_RATES_RADPS.items()
       for base, ov in (("point+body+net", BODY + NET),
                        ("full+body+predict+net", FULL + BODY + PREDICT + NET))],
     Rung("depth_camera+memory", "lever", "depth camera with a 1 s ray memory (learned planners)",
