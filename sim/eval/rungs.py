@@ -28,7 +28,8 @@ ranges the body's sphere can travel, ``planner.sweep``, while a network reads th
 ``+predict``: the planner plans from the state its commands in flight lead to (latency
 compensation, ``sim.loop.Senses.predict``); ``+envelope``: the quadrotor's reference flies the
 command held to the airframe's thrust envelope (``control.thrust_envelope``); ``+marginN``: the
-obstacle policies keep N cm of tracking margin beyond the body (``BodyConfig.margin_m``); and the
+obstacle policies keep N cm of tracking margin beyond the body (``BodyConfig.margin_m``); ``+turnN``:
+the guided goal direction turns at most N rad/s (``GoalConfig.turn_rate_max_radps``); and the
 learned planners' ray memory (``planner.raymemory``), for the network's input only or,
 ``for_obstacles``, as the view every policy of the planner reads (the baseline included). The
 ``levered`` group flies the quadrotor ladder again with the body levers on every step
