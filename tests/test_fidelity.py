@@ -414,7 +414,8 @@ def test_batch_backend_refuses_what_only_the_loop_flies():
     late = resolve_config([("world.spec", "sphere_box:120"), ("planner.name", "baseline"),
                            ("loop.latency_steps", 1), ("sensor.pattern", "lidar"),
                            ("planner.goal.turn_rate_max_radps", 4.0)])
-    with pytest.raises(ConfigError, match="loop.latency_steps, planner.goal.turn_rate_max_radps, sensor.pattern"):
+    keys = "loop.latency_steps, planner.goal.turn_rate_max_radps, sensor.pattern"
+    with pytest.raises(ConfigError, match=keys):
         check_supported(late, build_planner(late.planner))
 
 

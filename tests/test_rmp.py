@@ -233,24 +233,23 @@ class ScriptedDirection:
 def test_turn_rate_limit_bounds_the_goal_direction_per_step():
     from planner.reactive import RmpPlanner
 
-    goal, scale = np.array([5.0, 0.0, 0.0]), 10.0 * 5.0 / h_ref(5.0)  # at rest at the origin: f = α 5 ŷ / h(5)
+    def at(t):  # at rest at the origin, no ray hit: the goal term alone, f = α 5 ŷ / h(5)
+        return Observation(np.zeros(3), np.zeros(3), np.array([[1.0, 0.0, 0.0]]), np.array([np.inf]), 10.0, t)
+
+    goal, scale = np.array([5.0, 0.0, 0.0]), 10.0 * 5.0 / h_ref(5.0)
     flips = [(1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (-1.0, 0.0, 0.0)]
     limited = RmpPlanner("t", ScriptedDirection(flips), goal=GoalConfig(turn_rate_max_radps=2.0))
     free = RmpPlanner("f", ScriptedDirection(flips))
     for p in (limited, free):
         p.reset(None, goal)
-    at = [obs() for _ in range(3)]
     times = (0.0, 0.04, 1.64)  # 2 rad/s x 0.04 s = 0.08 rad; then 3.2 rad >= the pi - 0.08 left
-    steps = [[p.step(Observation(o.position_m, o.velocity_mps, o.ray_dirs, o.ray_distance_m, 10.0, t))
-              for o, t in zip(at, times)] for p in (limited, free)]
-    lim, fr = ([s.accel_mps2 for s in run] for run in steps)
+    lim, fr = ([p.step(at(t)).accel_mps2 for t in times] for p in (limited, free))
     np.testing.assert_allclose(lim[0], [scale, 0, 0], rtol=1e-12)
     np.testing.assert_allclose(lim[1], scale * np.array([math.cos(0.08), -math.sin(0.08), 0.0]), rtol=1e-12)
     np.testing.assert_allclose(lim[2], [-scale, 0, 0], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(fr[1], [-scale, 0, 0], rtol=1e-12)  # rate 0: the flip in one step
     limited.reset(None, goal)  # a new episode starts from its source's first direction
-    step = limited.step(Observation(np.zeros(3), np.zeros(3), at[0].ray_dirs, at[0].ray_distance_m, 10.0, 5.0))
-    np.testing.assert_allclose(step.accel_mps2, [scale, 0, 0], rtol=1e-12)
+    np.testing.assert_allclose(limited.step(at(5.0)).accel_mps2, [scale, 0, 0], rtol=1e-12)
     with pytest.raises(ValueError, match="turn_rate_max_radps"):
         GoalConfig(turn_rate_max_radps=-1.0)
 
