@@ -25,6 +25,7 @@ from sim.sensing.patterns import camera_grid, pattern_directions
 from sim.sensing.rays import RaySensor, SensorConfig, finalize
 from sim.vehicles import PointMass, PointMassConfig, Quadrotor, QuadrotorConfig
 from sim.vehicles.aero import ROTOR_DRAG_NSPM, Wind, WindConfig, ou_step, parasitic_drag, rotor_drag
+from sim.vehicles.control import ControllerGains, integral_step
 
 EMPTY = "sphere_box:0:0"   # the closed 10 m cube, no obstacles
 DT = 0.04
@@ -248,6 +249,26 @@ def test_quadrotor_hovering_in_wind_drifts_by_the_drag_over_the_position_gain(em
     expected = cfg.drag_coeff_nspm * q.wind.velocity_mps / (cfg.mass_kg * cfg.gains.k_x_per_s2)
     assert np.allclose(state.position_m - start, expected, atol=3e-3)
     assert state.tracking_error_m == pytest.approx(np.linalg.norm(expected), abs=3e-3)
+
+
+def test_integral_action_removes_the_drift_and_carries_the_drag(empty):
+    """With k_i the steady offset under the constant drag goes to 0 and the integral term holds
+    the horizontal force, a_int = -F / m; ``integral_step`` by hand, with its cap."""
+    gains = ControllerGains(k_i_per_s3=8.0)
+    cfg = QuadrotorConfig(drag_coeff_nspm=ROTOR_DRAG_NSPM, wind=WindConfig(mean_speed_mps=2.0), gains=gains)
+    q = Quadrotor(empty, cfg)
+    start = np.array([5.0, 5.0, 5.0])
+    q.reset(start, rng=np.random.default_rng(2))
+    for _ in range(250):  # 10 s: the slowest pole, 0.76 1/s, has decayed to 5e-4
+        state = q.step(np.zeros(3))
+    drag_n = cfg.drag_coeff_nspm * q.wind.velocity_mps
+    assert np.linalg.norm(state.position_m - start) < 2e-3 and state.tracking_error_m < 2e-3
+    # horizontally the integral holds the drag (vertically a few cm/s^2 of the tilt's lift change)
+    np.testing.assert_allclose(q._a_int[:2], -drag_n[:2] / cfg.mass_kg, atol=0.01)
+    a = integral_step(np.zeros(3), np.array([0.1, 0.0, 0.0]), 0.5, gains)  # -8 * 0.5 * 0.1
+    np.testing.assert_allclose(a, [-0.4, 0.0, 0.0])
+    capped = integral_step(np.array([0.0, -1.9, 0.0]), np.array([0.0, 1.0, 0.0]), 0.5, gains)
+    np.testing.assert_allclose(capped, [0.0, -gains.max_integral_mps2, 0.0])
 
 
 def test_planning_from_the_state_pulls_the_reference_toward_the_estimate(empty):

@@ -29,7 +29,9 @@ ranges the body's sphere can travel, ``planner.sweep``, while a network reads th
 compensation, ``sim.loop.Senses.predict``); ``+envelope``: the quadrotor's reference flies the
 command held to the airframe's thrust envelope (``control.thrust_envelope``); ``+marginN``: the
 obstacle policies keep N cm of tracking margin beyond the body (``BodyConfig.margin_m``); ``+turnN``:
-the guided goal direction turns at most N rad/s (``GoalConfig.turn_rate_max_radps``); and the
+the guided goal direction turns at most N rad/s (``GoalConfig.turn_rate_max_radps``);
+``+integral``: the quadrotor's position loop integrates its error (``ControllerGains.k_i_per_s3``);
+and the
 learned planners' ray memory (``planner.raymemory``), for the network's input only or,
 ``for_obstacles``, as the view every policy of the planner reads (the baseline included). The
 ``levered`` group flies the quadrotor ladder again with the body levers on every step
@@ -110,6 +112,10 @@ MARGINS_M = {"margin3": 0.03, "margin6": 0.06}
 # session): a network's mode switch turns the goal policy's direction over 1.6, 0.8 or 0.4 s per
 # 180 deg instead of one planner step; chosen between on the tuning split.
 TURN_RATES_RADPS = {"turn2": 2.0, "turn4": 4.0, "turn8": 8.0}
+# Integral action in the quadrotor's position loop (``ControllerGains.k_i_per_s3``, twenty-fourth
+# session): 8 1/s^3, under the 9.5 above which two closed-loop poles turn complex with k_x 16,
+# k_v 8 (class doc); one value, set from the loop's poles, not tuned on flights.
+INTEGRAL = (("vehicle.params.gains.k_i_per_s3", 8.0),)
 LEVERS = [
     Rung("point+body", "lever", "the paper's point mass; the obstacle policies keep the 0.1 m body "
          "clear (the body lever's own point-mass result)", BODY),
@@ -143,6 +149,9 @@ LEVERS = [
       for tag, w in TURN_RATES_RADPS.items()
       for base, ov in (("point+body+net", BODY + NET),
                        ("full+body+predict+net", FULL + BODY + PREDICT + NET))],
+    Rung("full+body+predict+net+integral", "lever", "as full+body+predict+net, the position loop "
+         "integrates its error (drag and the mean wind leave no offset)",
+         FULL + BODY + PREDICT + NET + INTEGRAL),
     Rung("depth_camera+memory", "lever", "depth camera with a 1 s ray memory (learned planners)",
          CAMERA + MEMORY),
     Rung("depth_camera+view", "lever", "depth camera, every policy on the binned 1 s memory",

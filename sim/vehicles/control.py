@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.configtree import later
+
 E3 = np.array([0.0, 0.0, 1.0])
 
 
@@ -30,6 +32,13 @@ class ControllerGains:
     1/tau (50 rad/s at 0.02 s) -- at w_n >= 20 random +-5 m/s^2 commands drive the rotors into
     saturation cycles; yaw w_n = 8 rad/s, zeta = 0.8, as rotor drag (0.0201 N m/N) gives ~10x less
     yaw than roll authority. The tilt cap keeps a large position error from asking for a flip.
+
+    ``k_i_per_s3`` (twenty-fourth session; 0 = none, every recorded hash stands) adds integral
+    action on the position error, ``- k_i integral(e_x) dt``, which removes the steady offset a
+    constant disturbance leaves (drag, the mean wind: ``F_d / (m k_x)`` without it). With k_x 16 and
+    k_v 8 the closed loop ``s^3 + 8 s^2 + 16 s + k_i`` is stable for k_i < 128; at 8 its poles are
+    real (-5.2, -2.0, -0.76 1/s), so the integral settles in about 1.3 s without overshoot. Its
+    acceleration is held to ``max_integral_mps2`` (anti-windup).
     """
 
     k_x_per_s2: float = 16.0
@@ -38,6 +47,8 @@ class ControllerGains:
     k_omega_per_s: tuple[float, float, float] = (30.0, 30.0, 12.8)
     max_tilt_rad: float = 1.2217       # 70 deg cap on the desired thrust direction
     min_lift_g: float = 0.1            # desired vertical force >= this x m g (never ask to invert)
+    k_i_per_s3: float = later(0.0)     # integral action on e_x (class doc); 0 = none
+    max_integral_mps2: float = later(2.0)  # the integral term's cap (anti-windup), m/s^2
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -60,9 +71,21 @@ def vee(s: np.ndarray) -> np.ndarray:
 
 
 def desired_force(mass_kg: float, gravity_mps2: float, a_ff_mps2: np.ndarray, e_x_m: np.ndarray,
-                  e_v_mps: np.ndarray, gains: ControllerGains) -> np.ndarray:
-    """World-frame desired force (3,) N: ``m (a_ff + g e3 - k_x e_x - k_v e_v)``."""
-    return mass_kg * (a_ff_mps2 + gravity_mps2 * E3 - gains.k_x_per_s2 * e_x_m - gains.k_v_per_s * e_v_mps)
+                  e_v_mps: np.ndarray, gains: ControllerGains,
+                  a_int_mps2: np.ndarray | None = None) -> np.ndarray:
+    """World-frame desired force (3,) N: ``m (a_ff + g e3 - k_x e_x - k_v e_v + a_int)``, ``a_int``
+    (3,) the integral term (``integral_step``; None: none)."""
+    a = a_ff_mps2 + gravity_mps2 * E3 - gains.k_x_per_s2 * e_x_m - gains.k_v_per_s * e_v_mps
+    return mass_kg * (a if a_int_mps2 is None else a + a_int_mps2)
+
+
+def integral_step(a_int_mps2: np.ndarray, e_x_m: np.ndarray, dt_s: float,
+                  gains: ControllerGains) -> np.ndarray:
+    """The integral term (3,) m/s^2 after ``dt_s`` more of position error ``e_x_m`` (3,):
+    ``a_int - k_i e_x dt``, its norm held to ``gains.max_integral_mps2``."""
+    a = a_int_mps2 - gains.k_i_per_s3 * dt_s * e_x_m
+    n = _norm(a)
+    return a * (gains.max_integral_mps2 / n) if n > gains.max_integral_mps2 else a
 
 
 def limit_tilt(force_n: np.ndarray, min_lift_n: float, max_tilt_rad: float) -> np.ndarray:
@@ -174,14 +197,15 @@ def mix(b_inv: np.ndarray, thrust_n: float, moment_nm: np.ndarray, f_min_n: floa
 
 def geometric_control(rot: np.ndarray, omega_radps: np.ndarray, e_x_m: np.ndarray, e_v_mps: np.ndarray,
                       a_ff_mps2: np.ndarray, mass_kg: float, inertia_kgm2: np.ndarray,
-                      gravity_mps2: float, gains: ControllerGains,
-                      yaw_rad: float = 0.0) -> tuple[float, np.ndarray, np.ndarray]:
+                      gravity_mps2: float, gains: ControllerGains, yaw_rad: float = 0.0,
+                      a_int_mps2: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
     """Collective thrust (N), body moment (3,) N m and ``e_R`` (3,) for one control update.
 
-    The desired force is tilt-limited (``limit_tilt``); the thrust is its projection on the current
-    body z, ``f = F . R e3`` (Lee eq. 15), floored at 0 (rotors cannot pull).
+    The desired force (with the integral term ``a_int_mps2`` (3,), if any) is tilt-limited
+    (``limit_tilt``); the thrust is its projection on the current body z, ``f = F . R e3`` (Lee
+    eq. 15), floored at 0 (rotors cannot pull).
     """
-    force = desired_force(mass_kg, gravity_mps2, a_ff_mps2, e_x_m, e_v_mps, gains)
+    force = desired_force(mass_kg, gravity_mps2, a_ff_mps2, e_x_m, e_v_mps, gains, a_int_mps2)
     force = limit_tilt(force, gains.min_lift_g * mass_kg * gravity_mps2, gains.max_tilt_rad)
     rot_d = desired_attitude(force, yaw_rad)
     e_r, e_omega = attitude_errors(rot, rot_d, omega_radps)

@@ -46,7 +46,14 @@ from sim.vehicles.base import (
     vehicle_contact_point,
     vehicle_in_contact,
 )
-from sim.vehicles.control import ControllerGains, allocation_matrix, geometric_control, mix, thrust_envelope
+from sim.vehicles.control import (
+    ControllerGains,
+    allocation_matrix,
+    geometric_control,
+    integral_step,
+    mix,
+    thrust_envelope,
+)
 
 BODY_NAME = "mav"
 _LEVEL_WXYZ = np.array([1.0, 0.0, 0.0, 0.0])
@@ -193,6 +200,7 @@ class Quadrotor:
         mujoco.mj_forward(self.model, self.data)
         self._x_ref, self._v_ref = self.data.qpos[a:a + 3].copy(), np.zeros(3)
         self._a_prev, self._t = np.zeros(3), 0.0
+        self._a_int = np.zeros(3)  # the controller's integral term (ControllerGains.k_i_per_s3), m/s^2
         self.last_rotor_thrust_n = np.full(4, hover)
         self.wind = Wind(self.cfg.wind, rng)
         self.first_contact_m = vehicle_contact_point(self.data, self._geoms)  # the first touch, or None
@@ -211,8 +219,11 @@ class Quadrotor:
         x, _, v, w = self._pose()
         rot = self.data.xmat[self.body_id].reshape(3, 3)
         c = self.cfg
+        a_int = None
+        if c.gains.k_i_per_s3 > 0:
+            self._a_int = a_int = integral_step(self._a_int, x - x_ref, c.physics_dt_s, c.gains)
         thrust, moment, _ = geometric_control(rot, w, x - x_ref, v - v_ref, a_ff, c.mass_kg, self._inertia,
-                                              c.gravity_mps2, c.gains, c.yaw_rad)
+                                              c.gravity_mps2, c.gains, c.yaw_rad, a_int)
         return mix(self._b_inv, thrust, moment, c.thrust_min_n, c.thrust_max_n, c.rotor_idle_n)
 
     def step(self, accel_mps2: np.ndarray) -> VehicleState:
