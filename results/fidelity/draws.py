@@ -26,6 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from pairs import emit  # noqa: E402  (results/fidelity/pairs.py, beside this script)
 from sim.eval.fidelity import paired_files  # noqa: E402
 from sim.eval.runner import read_rows  # noqa: E402
 
@@ -89,10 +90,7 @@ def main() -> int:
     if args.pool:
         text += "\n" + interval_line(np.concatenate([d for _, d in parts]),
                                      f"pooled over {len(parts)} splits, draw-averaged") + "\n"
-    if args.out:
-        args.out.write_text(text)
-    print(text, end="")
-    return 0
+    return emit(text, args.out)
 
 
 if __name__ == "__main__":

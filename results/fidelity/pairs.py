@@ -47,6 +47,14 @@ def table(ref: Path, cells: list[Path]) -> str:
     return "\n".join([HEAD, *(row(ref, c) for c in cells)]) + "\n"
 
 
+def emit(text: str, out: Path | None) -> int:
+    """Print ``text`` (markdown) and write it to ``out`` where given; the exit status 0."""
+    if out:
+        out.write_text(text)
+    print(text, end="")
+    return 0
+
+
 def cli(doc: str, build) -> int:
     """``REF CELL... [--out FILE]``: print ``build(REF, CELLS)`` (markdown) and write it to FILE."""
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
@@ -54,11 +62,7 @@ def cli(doc: str, build) -> int:
     ap.add_argument("cells", type=Path, nargs="+")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
-    text = build(args.ref, args.cells)
-    if args.out:
-        args.out.write_text(text)
-    print(text, end="")
-    return 0
+    return emit(build(args.ref, args.cells), args.out)
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from pairs import emit  # noqa: E402  (results/fidelity/pairs.py, beside this script)
 from sim.eval.fidelity import paired_delta, paired_files  # noqa: E402
 from sim.eval.runner import read_rows  # noqa: E402
 
@@ -50,10 +51,7 @@ def main() -> int:
              "|---" * (len(args.splits) + 5) + "|"]
     lines += [cell_row(args.splits, args.ref, c) for c in args.cells]
     text = "\n".join(lines) + "\n"
-    if args.out:
-        args.out.write_text(text)
-    print(text, end="")
-    return 0
+    return emit(text, args.out)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from pairs import emit  # noqa: E402  (results/fidelity/pairs.py, beside this script)
 from sim.eval.runner import read_rows  # noqa: E402
 
 
@@ -41,10 +42,7 @@ def main() -> int:
              "| cell | timeouts | their tracking RMS m | both solved | median steps / REF's |",
              "|---|---|---|---|---|", *(cell_line(c, ref) for c in args.cells)]
     text = "\n".join(lines) + "\n"
-    if args.out:
-        args.out.write_text(text)
-    print(text, end="")
-    return 0
+    return emit(text, args.out)
 
 
 if __name__ == "__main__":
