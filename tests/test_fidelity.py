@@ -7,6 +7,7 @@ and the ``sim.fidelity`` CLI."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import mujoco
 import numpy as np
@@ -350,6 +351,19 @@ def test_new_fields_leave_earlier_config_hashes_alone():
                             ("sensor.pattern", "lidar")])
     assert lidar.identity_hash() != base.identity_hash()
     assert "pattern" in lidar.identity()["sensor"] and "pattern" not in base.identity()["sensor"]
+
+
+def test_turn_rungs_change_only_the_turn_rate():
+    """Each ``BASE+turnN`` rung flies its base rung's config with only the goal direction's turn
+    rate set to N rad/s, for the body-lever rungs with and without the network's body input."""
+    study = Study("sphere_box:120", max_steps=1000)
+    for base in ("point+body", "full+body+predict", "point+body+net", "full+body+predict+net"):
+        b = cell_config(study, RUNGS[base], "rnn")
+        for tag, rate in (("turn2", 2.0), ("turn4", 4.0), ("turn8", 8.0)):
+            c = cell_config(study, RUNGS[f"{base}+{tag}"], "rnn")
+            assert c.planner.goal.turn_rate_max_radps == rate
+            assert replace(c, planner=replace(c.planner, goal=b.planner.goal)) == b
+            assert c.identity_hash() != b.identity_hash()
 
 
 def test_levered_ladder_adds_only_the_body_levers():

@@ -144,10 +144,13 @@ LEVERS = [
       for tag, m in MARGINS_M.items()
       for base, ov in (("point+body+net", BODY + NET),
                        ("full+body+predict+net", FULL + BODY + PREDICT + NET))],
+    # the turn limit on the body-lever rungs without the network's body input (planners that have
+    # none: the RNN, the default ensemble) and with it
     *[Rung(f"{base}+{tag}", "lever", f"as {base}, the guided direction turns at most {w:.0f} rad/s",
            ov + (("planner.goal.turn_rate_max_radps", w),))
       for tag, w in TURN_RATES_RADPS.items()
-      for base, ov in (("point+body+net", BODY + NET),
+      for base, ov in (("point+body", BODY), ("full+body+predict", FULL + BODY + PREDICT),
+                       ("point+body+net", BODY + NET),
                        ("full+body+predict+net", FULL + BODY + PREDICT + NET))],
     Rung("full+body+predict+net+integral", "lever", "as full+body+predict+net, the position loop "
          "integrates its error (drag and the mean wind leave no offset)",
