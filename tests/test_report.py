@@ -6,10 +6,20 @@ import csv
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sim.eval import report, runner
-from sim.eval.stats import mcnemar_exact
+from sim.eval.stats import mcnemar_exact, mean_interval
+
+
+def test_mean_interval_matches_the_hand_computed_normal_interval():
+    # d = (1, 0, -1, 0): mean 0, sample variance 2/3, half-width 1.96 sqrt(2/3) / 2
+    assert mean_interval(np.array([1.0, 0.0, -1.0, 0.0])) == pytest.approx((0.0, 0.98 * math.sqrt(2 / 3)))
+    assert mean_interval(np.array([0.5, 0.5])) == pytest.approx((0.5, 0.0))
+    mean, half = mean_interval(np.array([1.0]))
+    assert mean == 1.0 and math.isnan(half)
+    assert all(math.isnan(v) for v in mean_interval(np.array([])))
 
 
 def test_mcnemar_exact_matches_hand_computed_binomial_tails():

@@ -9,7 +9,7 @@ draw). Prints each draw's success and its paired difference to REF (``sim.eval.f
 .paired_files``), the mean over the draws, and over the episodes REF solves how many fail in
 every draw, in some, and in none: an episode that fails in every draw is the planner's and the
 body's, one that fails in some is the draw's. The mean's 95 % interval takes each episode's success
-averaged over the draws minus REF's as one paired sample (``draw_mean_interval``): the draws fly
+averaged over the draws minus REF's as one paired sample (``episode_deltas``): the draws fly
 the same episodes, so the episodes, not the flights, are the independent units. Each ``--pool``
 adds another split (its own REF and draws, e.g. the tuning split): its table follows, and a last
 line pools every split's episodes into one draw-averaged difference.
@@ -18,7 +18,6 @@ line pools every split's episodes into one draw-averaged difference.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -27,8 +26,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from pairs import emit  # noqa: E402  (results/fidelity/pairs.py, beside this script)
+
 from sim.eval.fidelity import paired_files  # noqa: E402
 from sim.eval.runner import read_rows  # noqa: E402
+from sim.eval.stats import mean_interval  # noqa: E402
 
 
 def successes(path: Path) -> dict[int, bool]:
@@ -43,11 +44,10 @@ def episode_deltas(ref: dict[int, bool], cells: list[dict[int, bool]]) -> np.nda
 
 
 def interval_line(d: np.ndarray, what: str) -> str:
-    """The mean of ``d`` with its 95 % interval (normal approximation, as
+    """The mean of ``d`` with its 95 % interval (``sim.eval.stats.mean_interval``, as
     ``sim.eval.fidelity.paired_delta``), one markdown line."""
-    n, mean = len(d), float(d.mean()) if len(d) else float("nan")
-    half = 1.96 * float(d.std(ddof=1)) / math.sqrt(n) if n > 1 else float("nan")
-    return (f"{what} over {n} episodes: {mean:+.4f} [{mean - half:+.3f}, {mean + half:+.3f}] "
+    mean, half = mean_interval(d)
+    return (f"{what} over {len(d)} episodes: {mean:+.4f} [{mean - half:+.3f}, {mean + half:+.3f}] "
             "(95 %, episodes as units)")
 
 

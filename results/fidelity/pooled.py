@@ -18,6 +18,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from pairs import emit  # noqa: E402  (results/fidelity/pairs.py, beside this script)
+
 from sim.eval.fidelity import paired_delta, paired_files  # noqa: E402
 from sim.eval.runner import read_rows  # noqa: E402
 

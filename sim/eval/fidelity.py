@@ -29,7 +29,7 @@ from planner.registry import planner_parameters  # noqa: E402
 from sim.config import RunConfig, resolve_config  # noqa: E402
 from sim.eval.rungs import PAPER, Rung  # noqa: E402
 from sim.eval.runner import evaluate, read_rows  # noqa: E402
-from sim.eval.stats import mcnemar_exact, wilson_interval  # noqa: E402
+from sim.eval.stats import mcnemar_exact, mean_interval, wilson_interval  # noqa: E402
 
 
 @dataclass(frozen=True)
@@ -86,9 +86,7 @@ def paired_delta(rows: dict[int, dict], ref: dict[int, dict]) -> dict:
     y = np.array([ref[i]["outcome"] == "success" for i in common], float)
     n = len(common)
     gained, lost = int(((x == 1) & (y == 0)).sum()), int(((x == 0) & (y == 1)).sum())
-    d = x - y
-    mean = float(d.mean()) if n else float("nan")
-    half = 1.96 * float(d.std(ddof=1)) / math.sqrt(n) if n > 1 else float("nan")
+    mean, half = mean_interval(x - y)
     return {"n": n, "gained": gained, "lost": lost, "delta": mean, "ci95": (mean - half, mean + half),
             "p": mcnemar_exact(gained, lost)}
 

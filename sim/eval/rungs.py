@@ -31,8 +31,7 @@ command held to the airframe's thrust envelope (``control.thrust_envelope``); ``
 obstacle policies keep N cm of tracking margin beyond the body (``BodyConfig.margin_m``); ``+turnN``:
 the guided goal direction turns at most N rad/s (``GoalConfig.turn_rate_max_radps``);
 ``+integral``: the quadrotor's position loop integrates its error (``ControllerGains.k_i_per_s3``);
-and the
-learned planners' ray memory (``planner.raymemory``), for the network's input only or,
+and the learned planners' ray memory (``planner.raymemory``), for the network's input only or,
 ``for_obstacles``, as the view every policy of the planner reads (the baseline included). The
 ``levered`` group flies the quadrotor ladder again with the body levers on every step
 (``LEVERED_LADDER``), pricing each piece of realism for the planner that flies it best. An

@@ -19,6 +19,15 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     return (float(centre - half), float(centre + half))
 
 
+def mean_interval(d: np.ndarray, z: float = 1.96) -> tuple[float, float]:
+    """Mean of the paired samples ``d`` (n,) and the half-width of its 95 % normal-approximation
+    interval, ``z s / sqrt(n)`` with the sample standard deviation ``s`` (NaN below two samples)."""
+    n = len(d)
+    mean = float(np.mean(d)) if n else float("nan")
+    half = z * float(np.std(d, ddof=1)) / math.sqrt(n) if n > 1 else float("nan")
+    return mean, half
+
+
 def _mean(key: str, rows: list[dict]) -> float:
     return float(np.mean([float(r[key]) for r in rows])) if rows else float("nan")
 
