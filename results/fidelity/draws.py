@@ -2,7 +2,7 @@
 loss is the episodes' and how much the draw's (issue 14, twenty-third session).
 
     python results/fidelity/draws.py REF.csv DRAW.csv [DRAW.csv ...] \
-        [--pool REF.csv DRAW.csv [DRAW.csv ...]]... [--out FILE.md]
+        [--pool REF.csv DRAW.csv [DRAW.csv ...]]... [--ref-draw REF_K.csv]... [--out FILE.md]
 
 REF is the planner's point-mass cell on the same episodes (the paper rung: it has no noise to
 draw). Prints each draw's success and its paired difference to REF (``sim.eval.fidelity
@@ -12,7 +12,10 @@ body's, one that fails in some is the draw's. The mean's 95 % interval takes eac
 averaged over the draws minus REF's as one paired sample (``episode_deltas``): the draws fly
 the same episodes, so the episodes, not the flights, are the independent units. Each ``--pool``
 adds another split (its own REF and draws, e.g. the tuning split): its table follows, and a last
-line pools every split's episodes into one draw-averaged difference.
+line pools every split's episodes into one draw-averaged difference. Each ``--ref-draw`` is REF
+flown under another draw (a perturbed point mass, ``results/fidelity/floor.sh``): the reference of
+the draw-averaged line is then each episode's success averaged over REF and those files
+(``mean_success``), on the first split only.
 """
 
 from __future__ import annotations
@@ -37,7 +40,13 @@ def successes(path: Path) -> dict[int, bool]:
     return {int(r["episode"]): r["outcome"] == "success" for r in read_rows(path)}
 
 
-def episode_deltas(ref: dict[int, bool], cells: list[dict[int, bool]]) -> np.ndarray:
+def mean_success(cells: list[dict[int, bool]]) -> dict[int, float]:
+    """Episode index -> success averaged over ``cells``, over the episodes they all share."""
+    common = sorted(set(cells[0]).intersection(*cells[1:]))
+    return {e: float(np.mean([c[e] for c in cells])) for e in common}
+
+
+def episode_deltas(ref: dict[int, float], cells: list[dict[int, bool]]) -> np.ndarray:
     """d_i = mean over the draws of success_i - ref_i, over the episodes every cell and REF share."""
     common = sorted(set(ref).intersection(*cells))
     return np.array([np.mean([c[e] for c in cells]) - ref[e] for e in common], float)
@@ -51,8 +60,9 @@ def interval_line(d: np.ndarray, what: str) -> str:
             "(95 %, episodes as units)")
 
 
-def report(ref: Path, draws: list[Path]) -> tuple[str, np.ndarray]:
-    """One split's markdown table and summary lines, and its per-episode ``episode_deltas``."""
+def report(ref: Path, draws: list[Path], ref_draws: tuple[Path, ...] = ()) -> tuple[str, np.ndarray]:
+    """One split's markdown table and summary lines, and its per-episode ``episode_deltas``
+    (against REF averaged with ``ref_draws`` where there are any)."""
     lines = ["| draw | n | success | vs REF [95 % CI] | lost / gained | McNemar p |",
              "|---|---|---|---|---|---|"]
     deltas = []
@@ -72,6 +82,12 @@ def report(ref: Path, draws: list[Path]) -> tuple[str, np.ndarray]:
               f"{len(solved) - always - some} in none"]
     d = episode_deltas(base, cells)
     lines.append(interval_line(d, "draw-averaged paired difference"))
+    if ref_draws:
+        refs = mean_success([base] + [successes(r) for r in ref_draws])
+        lines.append(f"REF averaged over itself and {len(ref_draws)} more draws ({', '.join(map(str, ref_draws))}): "
+                     f"success {np.mean(list(refs.values())):.4f}")
+        d = episode_deltas(refs, cells)
+        lines.append(interval_line(d, "draw-averaged paired difference against the draw-averaged REF"))
     return "\n".join(lines) + "\n", d
 
 
@@ -81,11 +97,13 @@ def main() -> int:
     ap.add_argument("cells", type=Path, nargs="+")
     ap.add_argument("--pool", type=Path, nargs="+", action="append", default=[],
                     help="another split: its REF.csv, then its DRAW.csv files")
+    ap.add_argument("--ref-draw", type=Path, action="append", default=[],
+                    help="REF under another draw; the first split's REF is averaged over them")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     if any(len(g) < 2 for g in args.pool):
         ap.error("--pool takes a REF.csv and at least one DRAW.csv")
-    parts = [report(g[0], g[1:]) for g in [[args.ref, *args.cells], *args.pool]]
+    parts = [report(args.ref, args.cells, tuple(args.ref_draw))] + [report(g[0], g[1:]) for g in args.pool]
     text = "\n".join(t for t, _ in parts)
     if args.pool:
         text += "\n" + interval_line(np.concatenate([d for _, d in parts]),
