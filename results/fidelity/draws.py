@@ -84,7 +84,8 @@ def report(ref: Path, draws: list[Path], ref_draws: tuple[Path, ...] = ()) -> tu
     lines.append(interval_line(d, "draw-averaged paired difference"))
     if ref_draws:
         refs = mean_success([base] + [successes(r) for r in ref_draws])
-        lines.append(f"REF averaged over itself and {len(ref_draws)} more draws ({', '.join(map(str, ref_draws))}): "
+        names = ", ".join(map(str, ref_draws))
+        lines.append(f"REF averaged over itself and {len(ref_draws)} more draws ({names}): "
                      f"success {np.mean(list(refs.values())):.4f}")
         d = episode_deltas(refs, cells)
         lines.append(interval_line(d, "draw-averaged paired difference against the draw-averaged REF"))
