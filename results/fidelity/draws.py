@@ -48,8 +48,8 @@ def mean_success(cells: list[dict[int, bool]]) -> dict[int, float]:
 
 def episode_deltas(ref: dict[int, float], cells: list[dict[int, bool]]) -> np.ndarray:
     """d_i = mean over the draws of success_i - ref_i, over the episodes every cell and REF share."""
-    common = sorted(set(ref).intersection(*cells))
-    return np.array([np.mean([c[e] for c in cells]) - ref[e] for e in common], float)
+    mean = mean_success(cells)
+    return np.array([m - ref[e] for e, m in mean.items() if e in ref], float)
 
 
 def interval_line(d: np.ndarray, what: str) -> str:
