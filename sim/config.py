@@ -16,8 +16,9 @@ weights' hash), so the resolved tree says everything that decides a run's outcom
 (the tree less the per-episode choice and the data folder) is written whole to MCAP metadata, and
 its hash (``identity_hash``) to every CSV row and JSON line: a changed gain is a different run.
 
-Overrides apply in this order: defaults, ``--config FILE.toml``, the named flags (``--world``...),
-then ``--set dotted.key=value`` (``sim.configtree``).
+Overrides apply in this order: defaults, ``--config FILE.toml``, ``--rung NAME`` (a fidelity rung's
+overrides, ``sim.eval.rungs``: the realism and the levers of one ``sim.fidelity`` cell), the named
+flags (``--world``...), then ``--set dotted.key=value`` (``sim.configtree``).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from sim.configtree import (
     parse_set,
     read_toml,
 )
+from sim.eval.rungs import RUNGS
 from sim.loop import EpisodeConfig
 from sim.sensing.rays import SensorConfig
 from sim.vehicles import VEHICLE_CONFIGS, PointMassConfig, QuadrotorConfig
@@ -204,6 +206,9 @@ def add_run_arguments(ap: argparse.ArgumentParser, single: bool = True) -> None:
         ap.add_argument(flag, type=kind, default=None, help=f"{text} (= --set {key}=...)")
     ap.add_argument("--config", type=Path, default=None, metavar="FILE.toml",
                     help="config file: TOML tables are the tree's sections")
+    ap.add_argument("--rung", default=None, metavar="NAME",
+                    help="a fidelity rung's overrides, e.g. full+body+predict+turn2 "
+                         "(python -m sim.fidelity --list names them)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override one config leaf, e.g. planner.obstacle.eta_rep=100 (repeatable)")
     ap.add_argument("--data-dir", default=None, help="raw scan data (default $SCAN_DATA_DIR)")
@@ -214,16 +219,24 @@ def add_run_arguments(ap: argparse.ArgumentParser, single: bool = True) -> None:
 
 
 def overrides_from_args(args: argparse.Namespace) -> list[tuple[str, object]]:
-    """Config file, then named flags, then ``--set``, as dotted overrides."""
+    """Config file, then the rung, then named flags, then ``--set``, as dotted overrides."""
     out = read_toml(args.config) if args.config is not None else []
-    out += [(key, getattr(args, flag[2:].replace("-", "_"))) for flag, key, _, _ in RUN_FLAGS
+    out += rung_overrides(args.rung) if args.rung is not None else []
+    out += [(key, str(getattr(args, flag[2:].replace("-", "_")))) for flag, key, _, _ in RUN_FLAGS
             if getattr(args, flag[2:].replace("-", "_")) is not None]
     return out + parse_set(args.set)
+
+
+def rung_overrides(name: str) -> list[tuple[str, object]]:
+    """The dotted overrides of the fidelity rung ``name`` (``sim.eval.rungs.RUNGS``), so that one
+    run flies exactly the config of that rung's ``sim.fidelity`` cell; raises ``ConfigError``."""
+    if name not in RUNGS:
+        raise ConfigError(f"unknown rung {name!r}; `python -m sim.fidelity --list` names them")
+    return list(RUNGS[name].overrides)
 
 
 def config_from_args(args: argparse.Namespace) -> RunConfig:
     """The resolved ``RunConfig`` of parsed flags; raises ``ConfigError`` (one line)."""
     base = RunConfig(episode=getattr(args, "episode", 0), start_m=getattr(args, "start", None),
                      goal_m=getattr(args, "goal", None), data_dir=args.data_dir)
-    return resolve_config([(k, str(v)) if not isinstance(v, str) else (k, v)
-                           for k, v in overrides_from_args(args)], base)
+    return resolve_config(overrides_from_args(args), base)

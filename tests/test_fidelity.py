@@ -542,3 +542,25 @@ def test_paired_files_pairs_two_folders_episode_by_episode(tmp_path):
     assert p["rate"] == (0.75, 0.75) and p["collisions"] == (1, 0) and p["p"] == 1.0
     with pytest.raises(ValueError, match="different episodes"):
         paired_files(mine, write("c.csv", ["success"], goal_x=8.0))
+
+
+def test_run_flag_rung_flies_the_committed_cells_config():
+    """``--rung NAME`` on the run CLIs resolves to exactly the config of that rung's ``sim.fidelity``
+    cell (the hash in results/fidelity/sb120's committed +turn2 CSV), a later ``--set`` wins over
+    the rung, and an unknown rung is a one-line ``ConfigError``."""
+    import argparse
+
+    from sim.config import add_run_arguments, config_from_args
+    from sim.configtree import ConfigError
+    ap = argparse.ArgumentParser()
+    add_run_arguments(ap, single=False)
+    cli = ["--world", "sphere_box:120", "--planner", "ffn_body64_hold", "--max-steps", "1000"]
+    cfg = config_from_args(ap.parse_args(cli + ["--rung", "full+body+predict+net+turn2"]))
+    cell = cell_config(Study("sphere_box:120", max_steps=1000), RUNGS["full+body+predict+net+turn2"],
+                       "ffn_body64_hold")
+    assert cfg.identity_hash() == cell.identity_hash() == "a3a39e2a521b6a92"
+    later_set = config_from_args(ap.parse_args(cli + ["--rung", "full+body+predict+net+turn2", "--set",
+                                                      "planner.goal.turn_rate_max_radps=4"]))
+    assert later_set.planner.goal.turn_rate_max_radps == 4.0 and later_set.vehicle.dynamics == "quadrotor"
+    with pytest.raises(ConfigError, match="unknown rung 'warp_drive'"):
+        config_from_args(ap.parse_args(cli + ["--rung", "warp_drive"]))
