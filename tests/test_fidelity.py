@@ -366,6 +366,25 @@ def test_turn_rungs_change_only_the_turn_rate():
             assert c.identity_hash() != b.identity_hash()
 
 
+def test_goal_gain_rungs_scale_alpha_and_beta_together():
+    """Each ``BASE+goalN`` rung flies its base rung's config (``point`` being the paper's) with only
+    the goal attractor's alpha and beta scaled by one factor, so the terminal speed alpha/beta is
+    rmp_dl's; the hash of one is the one its CSV in results/fidelity/sb120_confirm records."""
+    study = Study("sphere_box:120", max_steps=1000)
+    default = cell_config(study, RUNGS["paper"], "ffn_body64_hold").planner.goal
+    for base in ("point", "point+body", "full+body+predict+turn2", "full+body+predict+net+turn2"):
+        b = cell_config(study, RUNGS["paper" if base == "point" else base], "ffn_body64_hold")
+        for tag, scale in (("goal15", 1.5), ("goal20", 2.0)):
+            c = cell_config(study, RUNGS[f"{base}+{tag}"], "ffn_body64_hold")
+            g = c.planner.goal
+            assert (g.alpha, g.beta) == (default.alpha * scale, default.beta * scale)
+            assert math.isclose(g.alpha / g.beta, default.alpha / default.beta)
+            assert replace(c, planner=replace(c.planner, goal=b.planner.goal)) == b
+    confirm = Study("sphere_box:120:2000", seed=2, max_steps=1000)
+    assert cell_config(confirm, RUNGS["point+body+net+turn2+goal15"],
+                       "ffn_body64_hold").identity_hash() == "30d63789a1d84af0"
+
+
 def test_levered_ladder_adds_only_the_body_levers():
     """Each rung of the ``levered`` group is its quadrotor rung plus the 0.1 m body in the policies
     and the network, with latency compensation exactly where the rung has latency; its top is the

@@ -111,10 +111,27 @@ MARGINS_M = {"margin3": 0.03, "margin6": 0.06}
 # session): a network's mode switch turns the goal policy's direction over 1.6, 0.8 or 0.4 s per
 # 180 deg instead of one planner step; chosen between on the tuning split.
 TURN_RATES_RADPS = {"turn2": 2.0, "turn4": 4.0, "turn8": 8.0}
+TURN2 = (("planner.goal.turn_rate_max_radps", TURN_RATES_RADPS["turn2"]),)
 # Integral action in the quadrotor's position loop (``ControllerGains.k_i_per_s3``, twenty-fourth
 # session): 8 1/s^3, under the 9.5 above which two closed-loop poles turn complex with k_x 16,
 # k_v 8 (class doc); one value, set from the loop's poles, not tuned on flights.
 INTEGRAL = (("vehicle.params.gains.k_i_per_s3", 8.0),)
+# A stiffer goal attractor (twenty-eighth session): alpha and beta of ``GoalConfig`` both 1.5 times
+# rmp_dl's 10 m/s^2 and 15 1/s, so the terminal speed alpha/beta (0.67 m/s) stays and only the
+# attraction against the obstacles' repulsion grows. Set from five lost body episodes of the
+# committed split (which alpha 15 alone or with beta also rescued), with twice the gains beside
+# it on the tuning split's point masses; flown on the tuning and confirmatory splits, and on the
+# bodiless point mass too (``point+goal15``): it is a planner lever, not a body one, so the
+# reference it is read against carries it as well.
+GOAL_GAINS = {"goal15": ((("planner.goal.alpha", 15.0), ("planner.goal.beta", 22.5)), 1.5),
+              "goal20": ((("planner.goal.alpha", 20.0), ("planner.goal.beta", 30.0)), 2.0)}
+
+
+def _as(base: str) -> str:
+    """How a lever rung's text names the rung it adds to (``point``: the paper's)."""
+    return "the paper's point mass" if base == "point" else f"as {base}"
+
+
 LEVERS = [
     Rung("point+body", "lever", "the paper's point mass; the obstacle policies keep the 0.1 m body "
          "clear (the body lever's own point-mass result)", BODY),
@@ -151,6 +168,13 @@ LEVERS = [
       for base, ov in (("point+body", BODY), ("full+body+predict", FULL + BODY + PREDICT),
                        ("point+body+net", BODY + NET),
                        ("full+body+predict+net", FULL + BODY + PREDICT + NET))],
+    *[Rung(f"{base}+{tag}", "lever", f"{_as(base)}, the goal attractor {scale:g} times stiffer", ov + gains)
+      for tag, (gains, scale) in GOAL_GAINS.items()
+      for base, ov in (("point", ()), ("point+body", BODY), ("full+body+predict", FULL + BODY + PREDICT),
+                       ("point+body+turn2", BODY + TURN2),
+                       ("full+body+predict+turn2", FULL + BODY + PREDICT + TURN2),
+                       ("point+body+net+turn2", BODY + NET + TURN2),
+                       ("full+body+predict+net+turn2", FULL + BODY + PREDICT + NET + TURN2))],
     Rung("full+body+predict+net+integral", "lever", "as full+body+predict+net, the position loop "
          "integrates its error (drag and the mean wind leave no offset)",
          FULL + BODY + PREDICT + NET + INTEGRAL),
