@@ -21,10 +21,12 @@ declare -A FULL=([ffn_body64_hold]=full+body+predict+net+turn2 [baseline]=full+b
                  [ffn_ens_hold]=full+body+predict+turn2)
 dir_of() { echo "${1//+/_plus_}"; }   # a rung's folder name (sim.fidelity)
 P=results/fidelity/pairs.py
-fly() {  # split planner tag
-  python -m sim.fidelity --world "${WORLD[$1]}" --seed "${SEED[$1]}" --planners "$2" \
-    --rungs "point+$3,${BODY[$2]}+$3,${FULL[$2]}+$3" --runs "${RUNS:-200}" --max-steps 1000 \
-    --jobs "${JOBS:-2}" --out "${OUT:-runs/goal}/$1"
+fly() {  # split planner: the lever's three cells and the default body rung (the tuning split
+  # had none for the baseline), and on the tuning split the point masses at twice the gains
+  local f=(python -m sim.fidelity --world "${WORLD[$1]}" --seed "${SEED[$1]}" --planners "$2" --runs "${RUNS:-200}"
+           --max-steps 1000 --jobs "${JOBS:-2}" --out "${OUT:-runs/goal}/$1")
+  "${f[@]}" --rungs "${BODY[$2]},point+goal15,${BODY[$2]}+goal15,${FULL[$2]}+goal15"
+  if [ "$1" = tune ]; then "${f[@]}" --rungs "point+goal20,${BODY[$2]}+goal20"; fi
 }
 pair() {  # dir planner tag: the rows of one planner and gain
   local d=$1 c=$2.csv t=$3 body full; body=$(dir_of "${BODY[$2]}"); full=$(dir_of "${FULL[$2]}")
@@ -38,7 +40,7 @@ pair() {  # dir planner tag: the rows of one planner and gain
 for split in ${SPLITS:-tune confirm committed}; do
   d=${DIR[$split]}
   if [ "${FLY:-0}" = 1 ]; then
-    for p in ${PLANNERS:-ffn_body64_hold baseline}; do fly "$split" "$p" goal15; done
+    for p in ${PLANNERS:-ffn_body64_hold baseline}; do fly "$split" "$p"; done
     continue
   fi
   { python $P "$d/paper/ffn_body64_hold.csv" "$d/paper/ffn_body64_hold.csv" | head -n 2
