@@ -43,7 +43,7 @@ for split in ${SPLITS:-tune confirm committed}; do
     for p in ${PLANNERS:-ffn_body64_hold baseline}; do fly "$split" "$p"; done
     continue
   fi
-  { python $P "$d/paper/ffn_body64_hold.csv" "$d/paper/ffn_body64_hold.csv" | head -n 2
+  { python -c 'import sys; sys.path.insert(0, "results/fidelity"); from pairs import HEAD; print(HEAD)'
     for f in "$d"/point_plus_goal*/*.csv; do
       p=$(basename "$f" .csv); t=$(basename "$(dirname "$f")"); pair "$d" "$p" "${t#point_plus_}"
     done; } > "$d/pairs_goal.md.tmp"

@@ -111,7 +111,6 @@ MARGINS_M = {"margin3": 0.03, "margin6": 0.06}
 # session): a network's mode switch turns the goal policy's direction over 1.6, 0.8 or 0.4 s per
 # 180 deg instead of one planner step; chosen between on the tuning split.
 TURN_RATES_RADPS = {"turn2": 2.0, "turn4": 4.0, "turn8": 8.0}
-TURN2 = (("planner.goal.turn_rate_max_radps", TURN_RATES_RADPS["turn2"]),)
 # Integral action in the quadrotor's position loop (``ControllerGains.k_i_per_s3``, twenty-fourth
 # session): 8 1/s^3, under the 9.5 above which two closed-loop poles turn complex with k_x 16,
 # k_v 8 (class doc); one value, set from the loop's poles, not tuned on flights.
@@ -168,13 +167,6 @@ LEVERS = [
       for base, ov in (("point+body", BODY), ("full+body+predict", FULL + BODY + PREDICT),
                        ("point+body+net", BODY + NET),
                        ("full+body+predict+net", FULL + BODY + PREDICT + NET))],
-    *[Rung(f"{base}+{tag}", "lever", f"{_as(base)}, the goal attractor {scale:g} times stiffer", ov + gains)
-      for tag, (gains, scale) in GOAL_GAINS.items()
-      for base, ov in (("point", ()), ("point+body", BODY), ("full+body+predict", FULL + BODY + PREDICT),
-                       ("point+body+turn2", BODY + TURN2),
-                       ("full+body+predict+turn2", FULL + BODY + PREDICT + TURN2),
-                       ("point+body+net+turn2", BODY + NET + TURN2),
-                       ("full+body+predict+net+turn2", FULL + BODY + PREDICT + NET + TURN2))],
     Rung("full+body+predict+net+integral", "lever", "as full+body+predict+net, the position loop "
          "integrates its error (drag and the mean wind leave no offset)",
          FULL + BODY + PREDICT + NET + INTEGRAL),
@@ -187,6 +179,16 @@ LEVERS = [
     Rung("rate_10hz+memory", "lever", "10 Hz frames re-projected by odometry (learned planners)",
          (("loop.sensor_rate_hz", 10.0),) + MEMORY),
 ]
+# The goal-gain lever on the paper rung (``point+goalN``) and on the body-lever rungs the planners
+# fly with it: each base rung's own overrides plus the gains.
+_GOAL_BASES = ("point+body", "full+body+predict", "point+body+turn2", "full+body+predict+turn2",
+               "point+body+net+turn2", "full+body+predict+net+turn2")
+_BY_NAME = {r.name: r for r in LEVERS}
+LEVERS += [Rung(f"{base}+{tag}", "lever", f"{_as(base)}, the goal attractor {scale:g} times stiffer",
+                (_BY_NAME[base].overrides if base != "point" else PAPER.overrides) + gains)
+           for tag, (gains, scale) in GOAL_GAINS.items() for base in ("point", *_GOAL_BASES)]
+
+
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration
 # space, and latency compensation once there is latency): what each step of realism costs the
 # levered planner (twenty-second session; full+body+predict+net is its top).
