@@ -272,6 +272,9 @@ def test_ensemble_planners_mix_the_shipped_weights_they_name(shipped_ffn):
     assert len(p.direction_source._np.members) == 2
     assert ENSEMBLES["ffn_bens"] == ("ffn_body64", "ffn_body128")   # the body-aware pair (issue 14)
     assert planner_identity("ffn_bens_hold") == f"{weights_id('ffn_body64')}+{weights_id('ffn_body128')}"
+    assert ENSEMBLES["ffn_bmix"] == ("ffn_body64", "ffn_bodymix")   # ffn_ens's pairing, body-aware
+    assert planner_identity("ffn_bmix_hold") == f"{weights_id('ffn_body64')}+{weights_id('ffn_bodymix')}"
+    assert len(make_planner("ffn_bmix_hold").direction_source._np.members) == 2
 
 
 # ------------------------------------------------------------------ the breadcrumb trail (*_trail)
