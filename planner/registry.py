@@ -47,8 +47,13 @@ IDENTITY: dict[str, Callable[[], str]] = {}    # name -> short id of what it loa
 # pooled); fr079 0.98 (ffn_ens_stall +0/-0; baseline +12/-0); bundlefusion_apt0 0.77 (baseline
 # +20/-0; ffn +16/-0; 0.87 at rmp_dl's 2000 steps, +30/-0); sun3d 1.00; sphere_box:120 0.97,
 # planes:50 0.90.
-BEST_ORDER = ("ffn_ens_hold", "ffn_ens_stall", "ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn", "sffn",
-              "baseline")
+# ffn_bmix_hold (twenty-ninth session; the same mixture and decoding in the body's configuration
+# space: ffn_body64 with ffn_bodymix, ffn_mix fine-tuned on the 0.1 m body's inflated field) is
+# first by the same rule: 81 of 90 development-split successes; test split 0.87 / 0.87 / 0.89
+# (ffn_ens_hold +21/-8 pooled); fr079 0.98, bundlefusion_apt0 0.81, sun3d 1.00. On the body it is
+# flown with the body levers and its nets read the body's ranges (rungs *+body+net).
+BEST_ORDER = ("ffn_bmix_hold", "ffn_ens_hold", "ffn_ens_stall", "ffn_ens_trail", "ffn", "ffn_mix_trail", "rnn",
+              "sffn", "baseline")
 PLANNER_MODULES = ("planner.reactive", "planner.learned", "planner.mapbased")
 
 

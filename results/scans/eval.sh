@@ -24,7 +24,8 @@
 # WORLDS=bundlefusion_apt0 PLANNERS=ffn_ens_hold JOBS=1, then WORLDS=sun3d (fr079 not flown).
 # Fifteenth session: WORLDS=fr079 STEPS=2000 PER_M=100 RUNS=100 PLANNERS=ffn_ens_hold (lazy hulls),
 # then PLANNERS=rrt_star JOBS=2; STEPS=2000 WORLDS=bundlefusion_apt0 PLANNERS=ffn_ens_hold JOBS=2,
-# then PLANNERS=expert.
+# then PLANNERS=expert. Twenty-ninth session: WORLDS=sun3d PLANNERS=ffn_bmix_hold JOBS=2, then
+# WORLDS=bundlefusion_apt0, then WORLDS=fr079 STEPS=2000 PER_M=100 RUNS=100.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 steps="${STEPS:-1000}"; tag=$([ "$steps" = 1000 ] && echo eval || echo "eval$steps")
