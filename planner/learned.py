@@ -173,7 +173,8 @@ NAMED_WEIGHTS = {"ffn_ft": "ffn", "ffn_ftc": "ffn", "ffn_mix": "ffn", "ffn_bgeo"
                  "ffn_bodymix": "ffn"}  # ffn_mix fine-tuned on the body's space, structured kinds (29th)
 
 # The decodings every network is registered under beyond its plain top-50 one (decode, trail,
-# stall): ``_modes``, ``_trail``, ``_stall`` and ``_hold`` (the default's, ``ffn_bmix_hold``; ``ffn_ens_hold`` before it).
+# stall): ``_modes``, ``_trail``, ``_stall`` and ``_hold`` (the default's, ``ffn_bmix_hold``;
+# ``ffn_ens_hold`` before it).
 DECODINGS = ((MODES_DECODE, DEFAULT_TRAIL, DEFAULT_STALL), (MODES_DECODE, TRAIL, DEFAULT_STALL),
              (MODES_DECODE, TRAIL, STALL), (MODES_DECODE, TRAIL, STALL_HOLD))
 
