@@ -35,7 +35,7 @@ from planner.policies import (
 from planner.raymemory import DEFAULT_MEMORY, RayMemory, RayMemoryConfig
 from planner.registry import register
 from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
-from planner.sweep import DEFAULT_BODY, BodyConfig, network_ranges
+from planner.sweep import DEFAULT_BODY, BodyConfig, near_field_ranges, network_ranges, swept_sphere_ranges
 from scenes.constants import N_RAYS
 from scenes.halton import halton_directions
 
@@ -116,10 +116,7 @@ class RmpPlanner:
         if body.for_network:  # the network reads the body's swept ranges (as sim.eval.batch)
             obs = dataclasses.replace(obs, ray_distance_m=network_ranges(
                 obs.ray_dirs, obs.ray_distance_m, body, obs.max_range_m))
-        if body.obstacles_read_network_ranges:  # the same ranges serve the obstacle policies
-            ob = obstacle_policy_of(obs, self.obstacle_cfg)
-        else:  # the body and its tracking margin (planner.sweep.BodyConfig)
-            ob = obstacle_policy_of(sensed, self.obstacle_cfg, body_radius_m=body.obstacle_radius_m)
+        ob = self._obstacles(sensed, obs)
         y, outputs = self.direction_source.direction(obs, self._goal_m)
         y = self._turn_limited(y, obs.time_s)
         f_goal, A_goal = goal_policy(obs.position_m, obs.velocity_mps, self._goal_m, self.goal_cfg, y)
@@ -127,6 +124,22 @@ class RmpPlanner:
         terms = (PolicyTerm("obstacle", accel_obs, ob.A, accel_obs),
                  PolicyTerm("goal", f_goal, A_goal, f_goal))  # A_goal = I: resolves to f_goal
         return PlanStep(accel, terms, time.perf_counter() - t0, outputs)
+
+    def _obstacles(self, sensed: Observation, obs: Observation):
+        """The summed obstacle RMP on the sensor's reading ``sensed``, for the body (and its margin)
+        of ``body_cfg``; ``obs`` is the direction source's reading (the swept ranges with
+        ``for_network``, which then serve the policies too). A near field (``near_field_m``) blends
+        the swept ranges back to the sensor's beyond it (``planner.sweep.near_field_ranges``)."""
+        body, cfg = self.body_cfg, self.obstacle_cfg
+        if body.near_field_m <= 0:
+            if body.obstacles_read_network_ranges:
+                return obstacle_policy_of(obs, cfg)
+            return obstacle_policy_of(sensed, cfg, body_radius_m=body.obstacle_radius_m)
+        cutoff = min(cfg.radius_m, sensed.max_range_m)
+        swept = obs.ray_distance_m if body.obstacles_read_network_ranges else swept_sphere_ranges(
+            sensed.ray_dirs, sensed.ray_distance_m, body.obstacle_radius_m, sensed.max_range_m, cutoff)
+        dist = near_field_ranges(sensed.ray_distance_m, swept, body.near_field_m, cutoff)
+        return raycast_obstacle_policy(sensed.ray_dirs, dist, sensed.velocity_mps, cfg, sensed.max_range_m)
 
     def _turn_limited(self, y: np.ndarray | None, time_s: float) -> np.ndarray | None:
         """The guided direction ``y`` (3,) turned from the last step's by at most

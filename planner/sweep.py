@@ -50,11 +50,16 @@ class BodyConfig:
     extra clearance for the obstacle policies alone (a tracking margin: the body strays from
     the reference by the tracking error, median 0.026 m in full realism on sphere_box:120); the
     network still reads ``radius_m``'s ranges, the configuration space it was trained on.
+    ``near_field_m`` > 0 confines the body to the obstacle policies' near field: they read the swept
+    range where it is below ``near_field_m`` and the sensor's range beyond (``near_field_ranges``),
+    so the far field's repulsion, which shapes the reactive planner's local minima, stays the
+    point robot's while the barrier at contact is the body's.
     """
 
     radius_m: float = 0.0
     for_network: bool = later_field(False)   # fourteenth session; off: every recorded hash stands
     margin_m: float = later_field(0.0)       # twenty-second session; 0: every recorded hash stands
+    near_field_m: float = later_field(0.0)   # thirtieth session; 0: the swept ranges everywhere
 
     @property
     def obstacle_radius_m(self) -> float:
@@ -71,6 +76,8 @@ class BodyConfig:
             raise ValueError(f"BodyConfig.radius_m must be finite and >= 0, got {self.radius_m}")
         if not (np.isfinite(self.margin_m) and self.margin_m >= 0):
             raise ValueError(f"BodyConfig.margin_m must be finite and >= 0, got {self.margin_m}")
+        if not (np.isfinite(self.near_field_m) and self.near_field_m >= 0):
+            raise ValueError(f"BodyConfig.near_field_m must be finite and >= 0, got {self.near_field_m}")
         if not isinstance(self.for_network, bool):
             raise ValueError(f"BodyConfig.for_network must be a bool, got {self.for_network!r}")
 
@@ -143,3 +150,19 @@ def network_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, body: BodyC
     if not (body.for_network and body.radius_m > 0):
         return ray_distance_m
     return swept_sphere_ranges(ray_dirs, ray_distance_m, body.radius_m, max_range_m)
+
+
+def near_field_ranges(point_m: np.ndarray, swept_m: np.ndarray, near_field_m: float,
+                      cutoff_m: float) -> np.ndarray:
+    """The ranges (..., N) m the obstacle policies read with the body in their near field alone.
+
+    ``point_m`` the sensor's ranges d, ``swept_m`` the body's swept-sphere ranges t (same shape;
+    t <= d); both clipped at ``cutoff_m`` (the policy's radius, past which a ray is ignored), so a
+    miss is finite. Reads ``t + (d - t) * min(t / near_field_m, 1)``: t at contact (the body's
+    barrier), d once t reaches ``near_field_m``, linear between (continuous, >= t). A NaN reading
+    stays NaN for the policy's check. ``near_field_m`` 0 returns ``swept_m`` unchanged.
+    """
+    if near_field_m <= 0:
+        return swept_m
+    d, t = np.minimum(point_m, cutoff_m), np.minimum(swept_m, cutoff_m)
+    return t + (d - t) * np.minimum(t / near_field_m, 1.0)

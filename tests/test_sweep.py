@@ -12,7 +12,7 @@ from planner.base import Observation
 from planner.policies import obstacle_policy_of, raycast_obstacle_policy
 from planner.reactive import RmpPlanner, StraightLineDirection
 from planner.registry import make_planner
-from planner.sweep import BodyConfig, network_ranges, swept_sphere_ranges
+from planner.sweep import BodyConfig, near_field_ranges, network_ranges, swept_sphere_ranges
 from scenes.halton import halton_directions
 from sim.config import resolve_config
 from sim.configtree import identity_dict
@@ -223,3 +223,43 @@ def test_margin_widens_only_the_obstacle_policy_sphere():
     assert zero.identity_hash() == plain.identity_hash() != wider.identity_hash()
     with pytest.raises(ValueError, match="margin_m"):
         BodyConfig(R, margin_m=-0.01)
+
+
+def test_near_field_ranges_hand_solved():
+    """``near_field_ranges``: the swept range at contact, the sensor's once the swept range reaches
+    the near field, linear between; clipped at the cutoff (a miss is finite), NaN kept, 0 = off."""
+    d = np.array([0.1, 0.3, 0.5, 1.0, MISS, np.nan])
+    t = np.array([0.0, 0.2, 0.4, 0.9, 0.35, np.nan])
+    got = near_field_ranges(d, t, near_field_m=0.4, cutoff_m=2.4)
+    want = [0.0, 0.2 + 0.1 * 0.5, 0.5, 1.0, 0.35 + (2.4 - 0.35) * 0.875]
+    np.testing.assert_allclose(got[:5], want, rtol=0, atol=1e-12)
+    assert np.isnan(got[5])
+    assert near_field_ranges(d, t, 0.0, 2.4) is t
+    with pytest.raises(ValueError, match="near_field_m"):
+        BodyConfig(R, near_field_m=-0.1)
+
+
+@pytest.mark.parametrize("for_network", [False, True])
+def test_near_field_keeps_the_point_far_and_the_body_near(for_network):
+    """With ``near_field_m`` 0.3 the obstacle term against a plane 1 m off is the point robot's
+    (every ray's swept range is past 0.3 m, so it reads the sensor's), and against a plane 0.15 m
+    off it is the body's lever's on every ray whose swept range is ~0 (a barrier no weaker than
+    the full lever's head-on); the config hash changes only when the field is set."""
+    dirs = halton_directions(1024)
+    body = BodyConfig(R, for_network=for_network, near_field_m=0.3)
+    planner = RmpPlanner("baseline", StraightLineDirection(), body=body)
+    full = RmpPlanner("baseline", StraightLineDirection(), body=BodyConfig(R, for_network=for_network))
+    for p in (planner, full):
+        p.reset(None, np.array([5.0, 0.0, 0.0]))
+    far = Observation(np.zeros(3), np.zeros(3), dirs, _wall(dirs, 1.0), MISS)
+    point = obstacle_policy_of(far, planner.obstacle_cfg)
+    np.testing.assert_allclose(planner.step(far).terms[0].A, point.A, rtol=1e-12)
+    assert np.trace(full.step(far).terms[0].A) > 1.05 * np.trace(point.A)
+    near = Observation(np.zeros(3), np.zeros(3), dirs, _wall(dirs, 0.15), MISS)
+    got, lever = planner.step(near).terms[0], full.step(near).terms[0]
+    assert np.trace(obstacle_policy_of(near, planner.obstacle_cfg).A) < np.trace(got.A) <= np.trace(lever.A)
+    assert got.f[2] == pytest.approx(lever.f[2], rel=0.2)   # the head-on barrier stays the body's
+    plain = resolve_config([("planner.name", "baseline"), ("planner.body.radius_m", "0.1")])
+    near_cfg = resolve_config([("planner.name", "baseline"), ("planner.body.radius_m", "0.1"),
+                               ("planner.body.near_field_m", "0.3")])
+    assert near_cfg.planner.body.near_field_m == 0.3 and near_cfg.identity_hash() != plain.identity_hash()

@@ -29,7 +29,7 @@ from planner.npnet import decode_topk_one
 from planner.policies import GoalConfig, ObstacleConfig, StraightLineDirection, check_rays
 from planner.reactive import RmpPlanner
 from planner.rmp import soft_norm_h
-from planner.sweep import network_ranges, swept_sphere_ranges
+from planner.sweep import near_field_ranges, network_ranges, swept_sphere_ranges
 from sim.config import RunConfig
 from sim.episodes import Episode
 from sim.eval.batch_torch import LaneNetwork
@@ -223,10 +223,11 @@ class NumpyPlan:
         if body.for_network:  # the network reads the body's swept ranges (``RmpPlanner.step``)
             dist = np.stack([network_ranges(self.dirs, d, body, rmax) for d in dist])
         if body.obstacles_read_network_ranges:
-            Af, A = obstacle_batch(self.dirs, dist, v, p.obstacle_cfg, rmax)
+            swept = dist
         else:  # the policies keep the body and its margin clear
             swept = swept_batch(self.dirs, sensed, body.obstacle_radius_m, p.obstacle_cfg, rmax)
-            Af, A = obstacle_batch(self.dirs, swept, v, p.obstacle_cfg, rmax)
+        swept = near_field_ranges(sensed, swept, body.near_field_m, min(p.obstacle_cfg.radius_m, rmax))
+        Af, A = obstacle_batch(self.dirs, swept, v, p.obstacle_cfg, rmax)
         y, series = self.directions(lanes, x, v, dist, goal, time_s)
         f_goal = goal_batch(x, v, goal, y, p.goal_cfg)
         return resolve_batch(Af, A, f_goal, p.rmp_cfg.rtol, p.rmp_cfg.atol), series

@@ -122,6 +122,12 @@ INTEGRAL = (("vehicle.params.gains.k_i_per_s3", 8.0),)
 # it on the tuning split's point masses; flown on the tuning and confirmatory splits, and on the
 # bodiless point mass too (``point+goal15``): it is a planner lever, not a body one, so the
 # reference it is read against carries it as well.
+# The body in the obstacle policies' near field alone (``BodyConfig.near_field_m``, thirtieth
+# session): within 0.3 or 0.6 m (three and six body radii; the repulsion's length scale is 1.2 m)
+# of a surface the policies read the body's swept ranges, beyond it the sensor's, so the far-field
+# repulsion that forms the reactive planner's local minima stays the point robot's. Chosen between
+# on the tuning split.
+NEAR_FIELDS_M = {"near3": 0.3, "near6": 0.6}
 GOAL_GAINS = {"goal15": ((("planner.goal.alpha", 15.0), ("planner.goal.beta", 22.5)), 1.5),
               "goal20": ((("planner.goal.alpha", 20.0), ("planner.goal.beta", 30.0)), 2.0)}
 
@@ -187,6 +193,10 @@ _BY_NAME = {r.name: r for r in LEVERS}
 LEVERS += [Rung(f"{base}+{tag}", "lever", f"{_as(base)}, the goal attractor {scale:g} times stiffer",
                 (_BY_NAME[base].overrides if base != "point" else PAPER.overrides) + gains)
            for tag, (gains, scale) in GOAL_GAINS.items() for base in ("point", *_GOAL_BASES)]
+_BY_NAME = {r.name: r for r in LEVERS}
+LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the body only in the obstacle policies' "
+                f"{m:.1f} m near field", _BY_NAME[base].overrides + (("planner.body.near_field_m", m),))
+           for tag, m in NEAR_FIELDS_M.items() for base in _GOAL_BASES]
 
 
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration

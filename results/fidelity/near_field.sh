@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# The near-field body lever (issue 14 section 3, thirtieth session; planner.sweep.BodyConfig.near_field_m,
+# the +near3 / +near6 rungs of sim.eval.rungs) on the sphere_box:120 splits: the baseline on its body
+# rungs (point+body, full+body+predict) and the best planner on its own (point+body+net+turn2,
+# full+body+predict+net+turn2), each with the body only in the obstacle policies' 0.3 or 0.6 m near
+# field. The value is chosen on the tuning split alone (SPLITS=tune, the rule in
+# results/fidelity/README.md, thirtieth section), then flown on the confirmatory and committed splits.
+#   usage: [SPLITS="tune confirm committed"] [NEARS="near3 near6"] [PLANNERS=ffn_body64_hold]
+#          [BASELINE=1] [RUNS=200] [JOBS=2] [OUT=results/fidelity] bash results/fidelity/near_field.sh
+# Each split's cells go to OUT/<split dir> beside its paper rung (sb120, sb120_tune, sb120_confirm).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+declare -A WORLD=([committed]=sphere_box:120 [tune]=sphere_box:120:1000 [confirm]=sphere_box:120:2000)
+declare -A SEED=([committed]=0 [tune]=1 [confirm]=2)
+declare -A DIR=([committed]=sb120 [tune]=sb120_tune [confirm]=sb120_confirm)
+for split in ${SPLITS:-tune}; do
+  common=(--world "${WORLD[$split]}" --seed "${SEED[$split]}" --runs "${RUNS:-200}" --max-steps 1000
+          --jobs "${JOBS:-2}" --out "${OUT:-results/fidelity}/${DIR[$split]}")
+  for n in ${NEARS:-near3 near6}; do
+    if [ "${BASELINE:-1}" = 1 ]; then
+      python -m sim.fidelity "${common[@]}" --planners baseline --rungs "point+body+$n,full+body+predict+$n"
+    fi
+    python -m sim.fidelity "${common[@]}" --planners "${PLANNERS:-ffn_body64_hold}" \
+      --rungs "point+body+net+turn2+$n,full+body+predict+net+turn2+$n"
+  done
+done
