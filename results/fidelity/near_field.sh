@@ -3,8 +3,10 @@
 # the +near3 / +near6 rungs of sim.eval.rungs) on the sphere_box:120 splits: the baseline on its body
 # rungs (point+body, full+body+predict) and the best planner on its own (point+body+net+turn2,
 # full+body+predict+net+turn2), each with the body only in the obstacle policies' 0.3 or 0.6 m near
-# field. The value is chosen on the tuning split alone (SPLITS=tune, the rule in
-# results/fidelity/README.md, thirtieth section), then flown on the confirmatory and committed splits.
+# field. The rule, written before any full-realism cell was flown: the value is the one whose two
+# tuning-split full-realism cells (baseline and best planner) lose least in sum against their
+# bodiless paper rungs, the smaller near field on a tie; the confirmatory and committed splits,
+# flown with both values, only report it.
 #   usage: [SPLITS="tune confirm committed"] [NEARS="near3 near6"] [PLANNERS=ffn_body64_hold]
 #          [BASELINE=1] [RUNS=200] [JOBS=2] [OUT=results/fidelity] bash results/fidelity/near_field.sh
 # Each split's cells go to OUT/<split dir> beside its paper rung (sb120, sb120_tune, sb120_confirm).
