@@ -91,11 +91,12 @@ DEFAULT_GOAL = GoalConfig()
 # at ~740 active rays is ~2x faster than one compiled loop of scalar exp/log1p.
 
 @njit(cache=True)
-def _gather_rays(ray_dirs, ray_distance_m, velocity_mps, cutoff_m, radius_m, nu_rep_m, eta_damp, nu_damp_m,
-                 eps_damp):  # pragma: no cover - compiled
+def _gather_rays(ray_dirs, ray_distance_m, damp_distance_m, velocity_mps, cutoff_m, radius_m, nu_rep_m,
+                 eta_damp, nu_damp_m, eps_damp):  # pragma: no cover - compiled
     """Pass 1 over N rays: index (K,) of those with d < cutoff; per active ray the repulsion exponent
-    −d/ν_rep, the damping term η_damp/(d/ν_damp + ε)·max(0, vᵀr)² and w(d), all (K,); and whether
-    every distance is ≥ 0 (NaN fails) and every direction finite."""
+    −d/ν_rep, the damping term η_damp/(d'/ν_damp + ε)·max(0, vᵀr)² (d' = ``damp_distance_m``, d
+    itself but for the near-field body's brakes) and w(d), all (K,); and whether every distance is
+    ≥ 0 (NaN fails) and every direction finite."""
     n = len(ray_distance_m)
     index, exponent, damp, w = np.empty(n, np.int64), np.empty(n), np.empty(n), np.empty(n)
     k, ok, dir_sum = 0, True, 0.0
@@ -107,7 +108,9 @@ def _gather_rays(ray_dirs, ray_distance_m, velocity_mps, cutoff_m, radius_m, nu_
             closing = max(velocity_mps[0] * r0 + velocity_mps[1] * r1 + velocity_mps[2] * r2, 0.0)
             x = 1.0 - d / radius_m
             index[k], exponent[k], w[k] = i, d * (-1.0 / nu_rep_m), x * x
-            damp[k] = eta_damp / (d * (1.0 / nu_damp_m) + eps_damp) * (closing * closing)
+            dd = damp_distance_m[i]
+            ok = ok and dd >= 0.0
+            damp[k] = eta_damp / (dd * (1.0 / nu_damp_m) + eps_damp) * (closing * closing)
             k += 1
     return index[:k], exponent[:k], damp[:k], w[:k], ok and np.isfinite(dir_sum)
 
@@ -173,22 +176,26 @@ def check_rays(ray_dirs: np.ndarray, ray_distance_m: np.ndarray) -> None:
 
 def raycast_obstacle_policy(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, velocity_mps: np.ndarray,
                             cfg: ObstacleConfig = DEFAULT_OBSTACLE, max_range_m: float = np.inf,
-                            per_ray: bool = False) -> ObstacleRmp:
+                            per_ray: bool = False, damp_distance_m: np.ndarray | None = None) -> ObstacleRmp:
     """Sum of the per-ray obstacle RMPs (natural form) over the active rays.
 
     ray_dirs (N, 3) unit world-frame directions r_i; ray_distance_m (N,) hit distances (inf = no
     hit); velocity_mps (3,). Ray i is active iff d_i < min(r, max_range_m). With d̂ = −r_i,
     ``f_i = k_i·d̂`` (gain k_i above), ``s_i = s(f_i)``, ``A_i = w(d_i)·s_i s_iᵀ / N``.
     As |r_i| = 1, |f_i| = k_i and ``A_i = c_i r_i r_iᵀ`` with ``c_i = w_i (k_i/h(k_i))² / N``.
-    Inactive rays never enter the sums. Raises ``ValueError`` (``check_rays``) on NaN input.
+    Inactive rays never enter the sums. ``damp_distance_m`` (N,), if given, is the range the damping
+    term reads in place of d_i (the near-field body's brakes, ``planner.sweep.BodyConfig``); the
+    activity, repulsion and weight keep d_i. Raises ``ValueError`` (``check_rays``) on NaN input.
     """
     dirs = np.ascontiguousarray(ray_dirs, dtype=np.float64)
     dist = np.ascontiguousarray(ray_distance_m, dtype=np.float64)
+    dd = dist if damp_distance_m is None else np.ascontiguousarray(damp_distance_m, dtype=np.float64)
     v = np.ascontiguousarray(velocity_mps, dtype=np.float64)
-    index, exp_rep, damp, w, ok = _gather_rays(dirs, dist, v, min(cfg.radius_m, max_range_m), cfg.radius_m,
+    index, exp_rep, damp, w, ok = _gather_rays(dirs, dist, dd, v, min(cfg.radius_m, max_range_m), cfg.radius_m,
                                                cfg.nu_rep_m, cfg.eta_damp, cfg.nu_damp_m, cfg.eps_damp)
     if not ok:
         check_rays(dirs, dist)
+        check_rays(dirs, dd)
     np.exp(exp_rep, out=exp_rep)
     k, soft = _ray_gain(exp_rep, damp, cfg.eta_rep, cfg.c_soft)
     np.log1p(np.exp(soft, out=soft), out=soft)

@@ -129,7 +129,8 @@ class RmpPlanner:
         """The summed obstacle RMP on the sensor's reading ``sensed``, for the body (and its margin)
         of ``body_cfg``; ``obs`` is the direction source's reading (the swept ranges with
         ``for_network``, which then serve the policies too). A near field (``near_field_m``) blends
-        the swept ranges back to the sensor's beyond it (``planner.sweep.near_field_ranges``)."""
+        the swept ranges back to the sensor's beyond it (``planner.sweep.near_field_ranges``); with
+        ``near_field_brakes`` the damping term keeps the swept ranges."""
         body, cfg = self.body_cfg, self.obstacle_cfg
         if body.near_field_m <= 0:
             if body.obstacles_read_network_ranges:
@@ -139,7 +140,8 @@ class RmpPlanner:
         swept = obs.ray_distance_m if body.obstacles_read_network_ranges else swept_sphere_ranges(
             sensed.ray_dirs, sensed.ray_distance_m, body.obstacle_radius_m, sensed.max_range_m, cutoff)
         dist = near_field_ranges(sensed.ray_distance_m, swept, body.near_field_m, cutoff)
-        return raycast_obstacle_policy(sensed.ray_dirs, dist, sensed.velocity_mps, cfg, sensed.max_range_m)
+        return raycast_obstacle_policy(sensed.ray_dirs, dist, sensed.velocity_mps, cfg, sensed.max_range_m,
+                                       damp_distance_m=swept if body.near_field_brakes else None)
 
     def _turn_limited(self, y: np.ndarray | None, time_s: float) -> np.ndarray | None:
         """The guided direction ``y`` (3,) turned from the last step's by at most

@@ -53,13 +53,16 @@ class BodyConfig:
     ``near_field_m`` > 0 confines the body to the obstacle policies' near field: they read the swept
     range where it is below ``near_field_m`` and the sensor's range beyond (``near_field_ranges``),
     so the far field's repulsion, which shapes the reactive planner's local minima, stays the
-    point robot's while the barrier at contact is the body's.
+    point robot's while the barrier at contact is the body's. ``near_field_brakes`` keeps the
+    policies' damping (braking on the closing speed) on the swept ranges everywhere: only the
+    speed-independent repulsion and weight, which shape the local minima, read the blend.
     """
 
     radius_m: float = 0.0
     for_network: bool = later_field(False)   # fourteenth session; off: every recorded hash stands
     margin_m: float = later_field(0.0)       # twenty-second session; 0: every recorded hash stands
     near_field_m: float = later_field(0.0)   # thirtieth session; 0: the swept ranges everywhere
+    near_field_brakes: bool = later_field(False)  # thirtieth session; off: the damping reads the blend
 
     @property
     def obstacle_radius_m(self) -> float:
@@ -78,6 +81,8 @@ class BodyConfig:
             raise ValueError(f"BodyConfig.margin_m must be finite and >= 0, got {self.margin_m}")
         if not (np.isfinite(self.near_field_m) and self.near_field_m >= 0):
             raise ValueError(f"BodyConfig.near_field_m must be finite and >= 0, got {self.near_field_m}")
+        if not isinstance(self.near_field_brakes, bool):
+            raise ValueError(f"BodyConfig.near_field_brakes must be a bool, got {self.near_field_brakes!r}")
         if not isinstance(self.for_network, bool):
             raise ValueError(f"BodyConfig.for_network must be a bool, got {self.for_network!r}")
 

@@ -263,3 +263,30 @@ def test_near_field_keeps_the_point_far_and_the_body_near(for_network):
     near_cfg = resolve_config([("planner.name", "baseline"), ("planner.body.radius_m", "0.1"),
                                ("planner.body.near_field_m", "0.3")])
     assert near_cfg.planner.body.near_field_m == 0.3 and near_cfg.identity_hash() != plain.identity_hash()
+
+
+def test_near_field_brakes_damp_on_the_body_ranges():
+    """``near_field_brakes``: closing on a plane 1 m off at 1 m/s, the damping term reads the body's
+    swept ranges while the repulsion and weight keep the near field's (the sensor's, out here):
+    the push back is the near-field planner's plus exactly the extra damping, by hand per ray; at
+    rest (no closing speed) the brakes change nothing."""
+    dirs = halton_directions(1024)
+    wall = _wall(dirs, 1.0)
+    brakes = RmpPlanner("baseline", StraightLineDirection(),
+                        body=BodyConfig(R, near_field_m=0.3, near_field_brakes=True))
+    near = RmpPlanner("baseline", StraightLineDirection(), body=BodyConfig(R, near_field_m=0.3))
+    for p in (brakes, near):
+        p.reset(None, np.array([5.0, 0.0, 0.0]))
+    cfg = near.obstacle_cfg
+    swept = swept_sphere_ranges(dirs, wall, R, MISS, cfg.radius_m)
+    moving = Observation(np.zeros(3), np.array([0.0, 0.0, -1.0]), dirs, wall, MISS)
+    got = brakes.step(moving).terms[0]
+    active = wall < cfg.radius_m
+    closing = np.maximum(-dirs[:, 2], 0.0)
+    k = cfg.eta_rep * np.exp(-wall / cfg.nu_rep_m) + cfg.eta_damp / (swept / cfg.nu_damp_m + cfg.eps_damp) * closing ** 2
+    h = k + cfg.c_soft * np.log1p(np.exp(-2 * cfg.c_soft * k))
+    c = np.where(active, (1 - wall / cfg.radius_m) ** 2 * (k / h) ** 2 / len(dirs), 0.0)
+    np.testing.assert_allclose(got.A, np.einsum("i,ij,ik->jk", c, dirs, dirs), rtol=1e-10)
+    assert got.f[2] > 1.05 * near.step(moving).terms[0].f[2] > 0   # brakes harder, upwards
+    rest = Observation(np.zeros(3), np.zeros(3), dirs, wall, MISS)
+    np.testing.assert_allclose(brakes.step(rest).terms[0].A, near.step(rest).terms[0].A, rtol=1e-12)

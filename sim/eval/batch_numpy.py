@@ -38,23 +38,25 @@ PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))   # upper triangle of a
 
 
 def obstacle_batch(dirs: np.ndarray, dist_m: np.ndarray, vel_mps: np.ndarray, cfg: ObstacleConfig,
-                   max_range_m: float) -> tuple[np.ndarray, np.ndarray]:
+                   max_range_m: float, damp_dist_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The raycast obstacle RMPs of B readings in natural form: ``(Af (B, 3) m/s², A (B, 3, 3))``.
 
     ``dirs`` (N, 3) world-frame unit rays, ``dist_m`` (B, N) m, ``vel_mps`` (B, 3) world frame.
     ``planner.policies.raycast_obstacle_policy`` term by term, in its order (module docstring): an
     inactive ray's terms are zero, the sums run along the rays (``np.cumsum``), so every row equals
-    that kernel's result; a NaN or negative distance raises its ``ValueError``.
+    that kernel's result; a NaN or negative distance raises its ``ValueError``. ``damp_dist_m``
+    (B, N), if given, is the range the damping term reads (that kernel's ``damp_distance_m``).
     """
     for row in np.flatnonzero(~(dist_m >= 0).all(axis=1)):
         check_rays(dirs, dist_m[row])
     active = dist_m < min(cfg.radius_m, max_range_m)
     d, r = np.where(active, dist_m, 0.0), dirs.T                         # (B, N), (3, N)
+    dd = d if damp_dist_m is None else np.where(active, damp_dist_m, 0.0)
     closing = vel_mps[:, 0:1] * r[0] + vel_mps[:, 1:2] * r[1]
     closing += vel_mps[:, 2:3] * r[2]
     np.maximum(closing, 0.0, out=closing)
     x = 1.0 - d / cfg.radius_m
-    damp = cfg.eta_damp / (d * (1.0 / cfg.nu_damp_m) + cfg.eps_damp) * (closing * closing)
+    damp = cfg.eta_damp / (dd * (1.0 / cfg.nu_damp_m) + cfg.eps_damp) * (closing * closing)
     k = cfg.eta_rep * np.exp(d * (-1.0 / cfg.nu_rep_m)) + damp
     g = k / (k + cfg.c_soft * np.log1p(np.exp((-2.0 * cfg.c_soft) * k)))
     c = np.where(active, (x * x) * (g * g) / max(dist_m.shape[1], 1), 0.0)
@@ -226,8 +228,9 @@ class NumpyPlan:
             swept = dist
         else:  # the policies keep the body and its margin clear
             swept = swept_batch(self.dirs, sensed, body.obstacle_radius_m, p.obstacle_cfg, rmax)
-        swept = near_field_ranges(sensed, swept, body.near_field_m, min(p.obstacle_cfg.radius_m, rmax))
-        Af, A = obstacle_batch(self.dirs, swept, v, p.obstacle_cfg, rmax)
+        near = near_field_ranges(sensed, swept, body.near_field_m, min(p.obstacle_cfg.radius_m, rmax))
+        Af, A = obstacle_batch(self.dirs, near, v, p.obstacle_cfg, rmax,
+                               swept if body.near_field_m > 0 and body.near_field_brakes else None)
         y, series = self.directions(lanes, x, v, dist, goal, time_s)
         f_goal = goal_batch(x, v, goal, y, p.goal_cfg)
         return resolve_batch(Af, A, f_goal, p.rmp_cfg.rtol, p.rmp_cfg.atol), series

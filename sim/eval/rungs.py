@@ -197,6 +197,12 @@ _BY_NAME = {r.name: r for r in LEVERS}
 LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the body only in the obstacle policies' "
                 f"{m:.1f} m near field", _BY_NAME[base].overrides + (("planner.body.near_field_m", m),))
            for tag, m in NEAR_FIELDS_M.items() for base in _GOAL_BASES]
+# ... and with the damping (braking on the closing speed) kept on the body's swept ranges everywhere
+# (``BodyConfig.near_field_brakes``): in full realism the near field alone trades the point mass's
+# local minima for collisions, a lagging quadrotor braking late on the point's ranges.
+_NEAR = [r for r in LEVERS if r.overrides and r.overrides[-1][0] == "planner.body.near_field_m"]
+LEVERS += [Rung(f"{r.name}+brakes", "lever", f"as {r.name}, the damping on the body's ranges everywhere",
+                r.overrides + (("planner.body.near_field_brakes", True),)) for r in _NEAR]
 
 
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration
