@@ -191,8 +191,9 @@ def raycast_obstacle_policy(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, ve
     dist = np.ascontiguousarray(ray_distance_m, dtype=np.float64)
     dd = dist if damp_distance_m is None else np.ascontiguousarray(damp_distance_m, dtype=np.float64)
     v = np.ascontiguousarray(velocity_mps, dtype=np.float64)
-    index, exp_rep, damp, w, ok = _gather_rays(dirs, dist, dd, v, min(cfg.radius_m, max_range_m), cfg.radius_m,
-                                               cfg.nu_rep_m, cfg.eta_damp, cfg.nu_damp_m, cfg.eps_damp)
+    index, exp_rep, damp, w, ok = _gather_rays(dirs, dist, dd, v, min(cfg.radius_m, max_range_m),
+                                               cfg.radius_m, cfg.nu_rep_m, cfg.eta_damp, cfg.nu_damp_m,
+                                               cfg.eps_damp)
     if not ok:
         check_rays(dirs, dist)
         check_rays(dirs, dd)

@@ -137,6 +137,9 @@ def _loop(cfg, episodes, planner_of=None):
     ("expert", 2, "230", (), {"success", "timeout"}),   # one geodesic direction source per episode
     ("baseline", 4, "280", (("planner.body.radius_m", "0.1"), ("vehicle.params.robot_radius_m", "0.1")),
      {"success", "timeout"}),                           # swept-sphere ranges per lane (planner.sweep)
+    ("baseline", 4, "280", (("planner.body.radius_m", "0.1"), ("vehicle.params.robot_radius_m", "0.1"),
+                            ("planner.body.near_field_m", "0.3"), ("planner.body.near_field_brakes", "true")),
+     {"success", "timeout"}),                           # the near field and its brakes per lane
 ])
 def test_batch_reproduces_the_loop(episodes, planner, lanes, steps, extra, outcomes):
     cfg = _cfg(planner, ("loop.max_steps", steps), *extra)

@@ -283,10 +283,28 @@ def test_near_field_brakes_damp_on_the_body_ranges():
     got = brakes.step(moving).terms[0]
     active = wall < cfg.radius_m
     closing = np.maximum(-dirs[:, 2], 0.0)
-    k = cfg.eta_rep * np.exp(-wall / cfg.nu_rep_m) + cfg.eta_damp / (swept / cfg.nu_damp_m + cfg.eps_damp) * closing ** 2
+    damp = cfg.eta_damp / (swept / cfg.nu_damp_m + cfg.eps_damp) * closing ** 2
+    k = cfg.eta_rep * np.exp(-wall / cfg.nu_rep_m) + damp
     h = k + cfg.c_soft * np.log1p(np.exp(-2 * cfg.c_soft * k))
     c = np.where(active, (1 - wall / cfg.radius_m) ** 2 * (k / h) ** 2 / len(dirs), 0.0)
     np.testing.assert_allclose(got.A, np.einsum("i,ij,ik->jk", c, dirs, dirs), rtol=1e-10)
     assert got.f[2] > 1.05 * near.step(moving).terms[0].f[2] > 0   # brakes harder, upwards
     rest = Observation(np.zeros(3), np.zeros(3), dirs, wall, MISS)
     np.testing.assert_allclose(brakes.step(rest).terms[0].A, near.step(rest).terms[0].A, rtol=1e-12)
+
+
+def test_near_field_with_a_margin_blends_the_wider_sphere():
+    """A margin with the near field: the policies read the blend of the body-plus-margin sphere's
+    swept ranges (0.13 m) with the sensor's, while the network keeps the body's own (0.1 m)."""
+    dirs = halton_directions(1024)
+    obs = Observation(np.zeros(3), np.zeros(3), dirs, _wall(dirs, 0.3), MISS)
+    src = _Recording()
+    body = BodyConfig(R, for_network=True, margin_m=0.03, near_field_m=0.3)
+    planner = RmpPlanner("baseline", src, body=body)
+    planner.reset(None, np.array([5.0, 0.0, 0.0]))
+    got = planner.step(obs).terms[0]
+    wide = swept_sphere_ranges(dirs, obs.ray_distance_m, R + 0.03, MISS, 2.4)
+    want = raycast_obstacle_policy(dirs, near_field_ranges(obs.ray_distance_m, wide, 0.3, 2.4),
+                                   obs.velocity_mps, planner.obstacle_cfg, MISS)
+    np.testing.assert_allclose(got.A, want.A, rtol=1e-12)
+    np.testing.assert_allclose(src.seen[-1], _brute(dirs, obs.ray_distance_m, R), rtol=0, atol=1e-12)

@@ -10,9 +10,11 @@
 # BodyConfig.near_field_brakes), added after those cells showed full realism's collisions rising:
 # adopted if the same sum on the tuning split, at the value the rule chose (near6), falls below
 # the near field's alone (0.110 + 0.010); reported on the other two splits either way.
+# The tracking margin in the near field (MARGIN=1: the +nearN+margin3 rungs), added when the
+# brakes failed that rule: adopted by the same rule (its tuning-split sum below 0.120).
 # LEVELS="point full" picks the point-mass and the full-realism cells (both by default).
 #   usage: [SPLITS="tune confirm committed"] [NEARS="near3 near6"] [PLANNERS=ffn_body64_hold]
-#          [BASELINE=1] [BRAKES=0] [LEVELS="point full"] [RUNS=200] [JOBS=2] [OUT=results/fidelity]
+#          [BASELINE=1] [BRAKES=0] [MARGIN=0] [LEVELS="point full"] [RUNS=200] [JOBS=2] [OUT=results/fidelity]
 #          bash results/fidelity/near_field.sh
 # Each split's cells go to OUT/<split dir> beside its paper rung (sb120, sb120_tune, sb120_confirm).
 set -euo pipefail
@@ -25,6 +27,7 @@ for split in ${SPLITS:-tune}; do
           --jobs "${JOBS:-2}" --out "${OUT:-results/fidelity}/${DIR[$split]}")
   for n in ${NEARS:-near3 near6}; do
     [ "${BRAKES:-0}" = 1 ] && n="$n+brakes"
+    [ "${MARGIN:-0}" = 1 ] && n="$n+margin3"
     base=() best=()
     for level in ${LEVELS:-point full}; do
       case $level in

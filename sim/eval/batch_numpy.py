@@ -38,7 +38,8 @@ PAIRS = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))   # upper triangle of a
 
 
 def obstacle_batch(dirs: np.ndarray, dist_m: np.ndarray, vel_mps: np.ndarray, cfg: ObstacleConfig,
-                   max_range_m: float, damp_dist_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   max_range_m: float,
+                   damp_dist_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The raycast obstacle RMPs of B readings in natural form: ``(Af (B, 3) m/s², A (B, 3, 3))``.
 
     ``dirs`` (N, 3) world-frame unit rays, ``dist_m`` (B, N) m, ``vel_mps`` (B, 3) world frame.

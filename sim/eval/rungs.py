@@ -203,6 +203,11 @@ LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the body only in the obst
 _NEAR = [r for r in LEVERS if r.overrides and r.overrides[-1][0] == "planner.body.near_field_m"]
 LEVERS += [Rung(f"{r.name}+brakes", "lever", f"as {r.name}, the damping on the body's ranges everywhere",
                 r.overrides + (("planner.body.near_field_brakes", True),)) for r in _NEAR]
+# ... and with a tracking margin in the near field (``BodyConfig.margin_m``, the +margin3 value):
+# the sphere the near field keeps clear is the body and the quadrotor's tracking error.
+LEVERS += [Rung(f"{r.name}+margin3", "lever", f"as {r.name}, a {MARGINS_M['margin3']:.2f} m tracking "
+                "margin in the near field", r.overrides + (("planner.body.margin_m", MARGINS_M["margin3"]),))
+           for r in _NEAR]
 
 
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration
