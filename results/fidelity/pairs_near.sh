@@ -2,7 +2,8 @@
 # Pairs the near-field lever's cells (results/fidelity/near_field.sh, thirtieth session): per split
 # pairs_near.md (each cell against its planner's paper rung, the full-realism cells against the
 # same planner's point mass with the same lever, and the lever against the full body lever), and
-# pooled_near.md over the three sb120 splits (results/fidelity/pooled.py).
+# pooled_near.md over the three sb120 splits (results/fidelity/pooled.py); on the two scans the
+# default planner's full realism with near6 against its paper rung and its cell without the lever.
 #   usage: bash results/fidelity/pairs_near.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -38,3 +39,9 @@ c=ffn_body64_hold.csv
     --ref paper/baseline.csv $f/baseline.csv ${f}_plus_near3/baseline.csv ${f}_plus_near6/baseline.csv
 } > results/fidelity/pooled_near.md.tmp
 mv results/fidelity/pooled_near.md.tmp results/fidelity/pooled_near.md
+for w in sun3d bundlefusion_apt0; do   # the default planner on the held-out scans
+  R=results/fidelity/$w; c=ffn_bmix_hold.csv
+  { python $P $R/paper/$c $R/$F/$c $R/${F}_plus_near6/$c; python $P $R/$F/$c $R/${F}_plus_near6/$c | tail -1; } \
+    > $R/pairs_near.md.tmp
+  mv $R/pairs_near.md.tmp $R/pairs_near.md
+done
