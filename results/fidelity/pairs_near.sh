@@ -12,17 +12,17 @@ B=point_plus_body_plus_net_plus_turn2; F=full_plus_body_plus_predict_plus_net_pl
 b=point_plus_body; f=full_plus_body_plus_predict
 for d in sb120_tune sb120_confirm sb120; do
   R=results/fidelity/$d
-  cells() { for c in "$@"; do [ -f "$c" ] && echo "$c"; done; }   # the tuning split has no baseline $f
+  cells() { for c in "$@"; do if [ -f "$c" ]; then echo "$c"; fi; done; }   # those this split flew
   {
     python $P $R/paper/baseline.csv $(cells $R/$b/baseline.csv $R/$f/baseline.csv $R/${b}_plus_near3/baseline.csv \
       $R/${f}_plus_near3/baseline.csv $R/${b}_plus_near6/baseline.csv $R/${f}_plus_near6/baseline.csv \
-      $R/${f}_plus_near6_plus_brakes/baseline.csv)
+      $R/${f}_plus_near6_plus_brakes/baseline.csv $R/${f}_plus_near6_plus_margin3/baseline.csv)
     for n in near3 near6; do python $P $R/${b}_plus_$n/baseline.csv $R/${f}_plus_$n/baseline.csv | tail -1; done
     echo
     python $P $R/paper/ffn_body64_hold.csv $(cells $R/$B/ffn_body64_hold.csv $R/$F/ffn_body64_hold.csv \
       $R/${B}_plus_near3/ffn_body64_hold.csv $R/${F}_plus_near3/ffn_body64_hold.csv \
       $R/${B}_plus_near6/ffn_body64_hold.csv $R/${F}_plus_near6/ffn_body64_hold.csv \
-      $R/${F}_plus_near6_plus_brakes/ffn_body64_hold.csv)
+      $R/${F}_plus_near6_plus_brakes/ffn_body64_hold.csv $R/${F}_plus_near6_plus_margin3/ffn_body64_hold.csv)
     for n in near3 near6; do python $P $R/${B}_plus_$n/ffn_body64_hold.csv $R/${F}_plus_$n/ffn_body64_hold.csv | tail -1; done
     for n in near3 near6; do python $P $R/$F/ffn_body64_hold.csv $R/${F}_plus_$n/ffn_body64_hold.csv | tail -1; done
   } > $R/pairs_near.md.tmp
