@@ -6,8 +6,10 @@
 flies every (rung, planner) cell into ``<out>/<rung>/<planner>.csv`` (resumable; the rung's config
 hash in every row), then prints the table of success, collisions, timeouts, path length, minimum
 clearance and tracking error, each cell paired with its planner on the paper rung (exact
-McNemar), and writes it to ``<out>/fidelity.md`` with the plot ``<out>/fidelity.png``. The rungs are
-in ``sim.eval.rungs`` (``--list`` prints them); ``--report-only`` tabulates what is there.
+McNemar), and writes it to ``<out>/fidelity.md`` with the plot ``<out>/fidelity.png``: the table
+keeps every row it already had, so flying a few rungs into a folder adds rows and drops none
+(remove the file to start it afresh). The rungs are in ``sim.eval.rungs`` (``--list`` prints
+them); ``--report-only`` tabulates what is there.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from pathlib import Path
 
 from planner.checkpoint import CheckpointError
 from sim.configtree import ConfigError, parse_set
-from sim.eval.fidelity import Study, cell_csv, plot, run_cells, summarise, table
+from sim.eval.fidelity import Study, cell_csv, merged_axes, plot, run_cells, summarise, table
 from sim.eval.rungs import PAPER, RUNGS, select_rungs
 from sim.eval.runner import EvaluationError
 
@@ -64,17 +66,23 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyError, ConfigError, CheckpointError, EvaluationError, ValueError, FileNotFoundError) as e:
         print(f"sim.fidelity: error: {str(e).strip(chr(39)).splitlines()[0]}", file=sys.stderr)
         return 2
+    print(table(summarise(out, rungs, planners, against), rungs, planners, against))
+    _write_table(out, args, rungs, planners, against)
+    return 0
+
+
+def _write_table(out: Path, args: argparse.Namespace, rungs: list, planners: list[str], against) -> None:
+    """``<out>/fidelity.md`` and its plot (``fidelity_vs_<rung>.md`` against another rung): every
+    row the file had and this run's cells (``merged_axes``), so flying a subset later loses none."""
+    path = out / ("fidelity.md" if against is PAPER else
+                  f"fidelity_vs_{cell_csv(out, against, '').parent.name}.md")
+    rungs, planners = merged_axes(path, rungs, planners)
     cells = summarise(out, rungs, planners, against)
-    text = table(cells, rungs, planners, against)
     out.mkdir(parents=True, exist_ok=True)
     head = f"# Fidelity ladder on {args.world} ({args.protocol}, seed {args.seed})\n\n"
+    path.write_text(head + table(cells, rungs, planners, against))
     if against is PAPER:
-        (out / "fidelity.md").write_text(head + text)
         plot(cells, rungs, planners, out / "fidelity.png", f"{args.world}: success by rung")
-    else:
-        (out / f"fidelity_vs_{cell_csv(out, against, '').parent.name}.md").write_text(head + text)
-    print(text)
-    return 0
 
 
 if __name__ == "__main__":

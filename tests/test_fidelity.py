@@ -456,6 +456,13 @@ def test_fidelity_cli_flies_pairs_and_reports(tmp_path, capsys):
     assert "Δ vs lidar" in vs and "| paper |" in vs and (out / "fidelity.md").read_text() == paper_table
     assert fidelity_main(["--rungs", "warp_drive", "--out", str(out)]) == 2
     assert "unknown rung" in capsys.readouterr().err
+    # a later run of one rung into the folder adds its rows and keeps the table's others
+    one = ["--world", "sphere_box:40", "--planners", "baseline", "--rungs", "rate_10hz", "--runs", "2",
+           "--max-steps", "60", "--jobs", "1", "--out", str(out)]
+    assert fidelity_main(one) == 0
+    kept = (out / "fidelity.md").read_text()
+    assert all(f"| {r} |" in kept for r in ("paper", "lidar", "rate_10hz"))
+    assert "| lidar |" not in capsys.readouterr().out   # what it prints: this run's cells
 
 
 def test_batch_backend_refuses_what_only_the_loop_flies():

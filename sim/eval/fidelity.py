@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from planner.registry import planner_parameters  # noqa: E402
 from sim.config import RunConfig, resolve_config  # noqa: E402
-from sim.eval.rungs import PAPER, Rung  # noqa: E402
+from sim.eval.rungs import PAPER, RUNGS, Rung  # noqa: E402
 from sim.eval.runner import evaluate, read_rows  # noqa: E402
 from sim.eval.stats import mcnemar_exact, mean_interval, wilson_interval  # noqa: E402
 
@@ -136,6 +136,24 @@ def summarise(out: Path, rungs: list[Rung], planners: list[str],
             if rows:
                 cells[(rung.name, planner)] = cell_summary(rows, ref_rows)
     return cells
+
+
+def tabled_cells(path: Path) -> list[tuple[str, str]]:
+    """The (rung, planner) rows of a table ``table`` wrote to ``path`` (none if there is no file),
+    in its order; rows of rungs no longer registered are left out."""
+    if not path.is_file():
+        return []
+    rows = [line.split("|") for line in path.read_text().splitlines() if line.startswith("| ")]
+    return [(r[1].strip(), r[3].strip()) for r in rows[1:] if len(r) > 4 and r[1].strip() in RUNGS]
+
+
+def merged_axes(path: Path, rungs: list[Rung], planners: list[str]) -> tuple[list[Rung], list[str]]:
+    """The rungs and planners of a table at ``path`` that keeps every row it has (``tabled_cells``)
+    and adds this run's: a subset of rungs flown later never drops a row. Rungs and planners in
+    the order they first appear (the table's, then this run's)."""
+    old = tabled_cells(path)
+    names = dict.fromkeys([rung for rung, _ in old] + [r.name for r in rungs])
+    return [RUNGS[n] for n in names], list(dict.fromkeys([planner for _, planner in old] + planners))
 
 
 def _f(x: float, nd: int = 2) -> str:
