@@ -12,9 +12,12 @@
 # the near field's alone (0.110 + 0.010); reported on the other two splits either way.
 # The tracking margin in the near field (MARGIN=1: the +nearN+margin3 rungs), added when the
 # brakes failed that rule: adopted by the same rule (its tuning-split sum below 0.120).
+# GOAL=1 (with BASELINE=0): the best planner's rungs with the stiffer goal attractor as well
+# (+goal15+nearN, twenty-eighth session's lever), read against its bodiless point+goal15 cell;
+# one configuration, nothing chosen on it.
 # LEVELS="point full" picks the point-mass and the full-realism cells (both by default).
 #   usage: [SPLITS="tune confirm committed"] [NEARS="near3 near6"] [PLANNERS=ffn_body64_hold]
-#          [BASELINE=1] [BRAKES=0] [MARGIN=0] [LEVELS="point full"] [RUNS=200] [JOBS=2] [OUT=results/fidelity]
+#          [BASELINE=1] [BRAKES=0] [MARGIN=0] [GOAL=0] [LEVELS="point full"] [RUNS=200] [JOBS=2] [OUT=results/fidelity]
 #          bash results/fidelity/near_field.sh
 # Each split's cells go to OUT/<split dir> beside its paper rung (sb120, sb120_tune, sb120_confirm).
 set -euo pipefail
@@ -26,6 +29,7 @@ for split in ${SPLITS:-tune}; do
   common=(--world "${WORLD[$split]}" --seed "${SEED[$split]}" --runs "${RUNS:-200}" --max-steps 1000
           --jobs "${JOBS:-2}" --out "${OUT:-results/fidelity}/${DIR[$split]}")
   for n in ${NEARS:-near3 near6}; do
+    [ "${GOAL:-0}" = 1 ] && n="goal15+$n"
     [ "${BRAKES:-0}" = 1 ] && n="$n+brakes"
     [ "${MARGIN:-0}" = 1 ] && n="$n+margin3"
     base=() best=()

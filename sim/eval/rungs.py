@@ -196,7 +196,8 @@ LEVERS += [Rung(f"{base}+{tag}", "lever", f"{_as(base)}, the goal attractor {sca
 _BY_NAME = {r.name: r for r in LEVERS}
 LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the body only in the obstacle policies' "
                 f"{m:.1f} m near field", _BY_NAME[base].overrides + (("planner.body.near_field_m", m),))
-           for tag, m in NEAR_FIELDS_M.items() for base in _GOAL_BASES]
+           for tag, m in NEAR_FIELDS_M.items()
+           for base in (*_GOAL_BASES, "point+body+net+turn2+goal15", "full+body+predict+net+turn2+goal15")]
 # ... and with the damping (braking on the closing speed) kept on the body's swept ranges everywhere
 # (``BodyConfig.near_field_brakes``): in full realism the near field alone trades the point mass's
 # local minima for collisions, a lagging quadrotor braking late on the point's ranges.
