@@ -25,6 +25,12 @@ for d in sb120_tune sb120_confirm sb120; do
       $R/${F}_plus_near6_plus_brakes/ffn_body64_hold.csv $R/${F}_plus_near6_plus_margin3/ffn_body64_hold.csv)
     for n in near3 near6; do python $P $R/${B}_plus_$n/ffn_body64_hold.csv $R/${F}_plus_$n/ffn_body64_hold.csv | tail -1; done
     for n in near3 near6; do python $P $R/$F/ffn_body64_hold.csv $R/${F}_plus_$n/ffn_body64_hold.csv | tail -1; done
+    G=${F}_plus_goal15_plus_near6/ffn_body64_hold.csv   # with the stiffer goal attractor (GOAL=1)
+    if [ -f $R/$G ]; then
+      echo; python $P $R/point_plus_goal15/ffn_body64_hold.csv $R/${F}_plus_goal15/ffn_body64_hold.csv $R/$G
+      python $P $R/paper/ffn_body64_hold.csv $R/$G | tail -1
+      python $P $R/${F}_plus_goal15/ffn_body64_hold.csv $R/$G | tail -1
+    fi
   } > $R/pairs_near.md.tmp
   mv $R/pairs_near.md.tmp $R/pairs_near.md
 done
@@ -35,6 +41,10 @@ c=ffn_body64_hold.csv
     ${B}_plus_near6/$c ${F}_plus_near6/$c; echo
   python results/fidelity/pooled.py $S --ref paper/baseline.csv $b/baseline.csv ${b}_plus_near3/baseline.csv \
     ${f}_plus_near3/baseline.csv ${b}_plus_near6/baseline.csv ${f}_plus_near6/baseline.csv; echo
+  if [ -f results/fidelity/sb120_tune/${F}_plus_goal15_plus_near6/$c ]; then
+    python results/fidelity/pooled.py $S --ref point_plus_goal15/$c ${F}_plus_goal15/$c ${F}_plus_goal15_plus_near6/$c; echo
+    python results/fidelity/pooled.py $S --ref paper/$c ${F}_plus_goal15_plus_near6/$c; echo
+  fi
   python results/fidelity/pooled.py --splits results/fidelity/sb120_confirm results/fidelity/sb120 \
     --ref paper/baseline.csv $f/baseline.csv ${f}_plus_near3/baseline.csv ${f}_plus_near6/baseline.csv
 } > results/fidelity/pooled_near.md.tmp
