@@ -28,7 +28,6 @@ from planner.policies import (
     ObstacleConfig,
     StraightLineDirection,
     goal_policy,
-    obstacle_policy_of,
     raycast_obstacle_policy,
     turn_toward,
 )
@@ -132,16 +131,12 @@ class RmpPlanner:
         the swept ranges back to the sensor's beyond it (``planner.sweep.near_field_ranges``); with
         ``near_field_brakes`` the damping term keeps the swept ranges."""
         body, cfg = self.body_cfg, self.obstacle_cfg
-        if body.near_field_m <= 0:
-            if body.obstacles_read_network_ranges:
-                return obstacle_policy_of(obs, cfg)
-            return obstacle_policy_of(sensed, cfg, body_radius_m=body.obstacle_radius_m)
         cutoff = min(cfg.radius_m, sensed.max_range_m)
         swept = obs.ray_distance_m if body.obstacles_read_network_ranges else swept_sphere_ranges(
             sensed.ray_dirs, sensed.ray_distance_m, body.obstacle_radius_m, sensed.max_range_m, cutoff)
         dist = near_field_ranges(sensed.ray_distance_m, swept, body.near_field_m, cutoff)
         return raycast_obstacle_policy(sensed.ray_dirs, dist, sensed.velocity_mps, cfg, sensed.max_range_m,
-                                       damp_distance_m=swept if body.near_field_brakes else None)
+                                       damp_distance_m=swept if body.brakes_on_swept else None)
 
     def _turn_limited(self, y: np.ndarray | None, time_s: float) -> np.ndarray | None:
         """The guided direction ``y`` (3,) turned from the last step's by at most

@@ -70,6 +70,11 @@ class BodyConfig:
         return self.radius_m + self.margin_m
 
     @property
+    def brakes_on_swept(self) -> bool:
+        """Whether the policies' damping reads the swept ranges under a near field (``near_field_brakes``)."""
+        return self.near_field_m > 0 and self.near_field_brakes
+
+    @property
     def obstacles_read_network_ranges(self) -> bool:
         """Whether the obstacle policies read the network's swept ranges (``for_network``, no margin)."""
         return self.for_network and self.margin_m <= 0

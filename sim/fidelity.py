@@ -66,23 +66,17 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyError, ConfigError, CheckpointError, EvaluationError, ValueError, FileNotFoundError) as e:
         print(f"sim.fidelity: error: {str(e).strip(chr(39)).splitlines()[0]}", file=sys.stderr)
         return 2
-    print(table(summarise(out, rungs, planners, against), rungs, planners, against))
-    _write_table(out, args, rungs, planners, against)
-    return 0
-
-
-def _write_table(out: Path, args: argparse.Namespace, rungs: list, planners: list[str], against) -> None:
-    """``<out>/fidelity.md`` and its plot (``fidelity_vs_<rung>.md`` against another rung): every
-    row the file had and this run's cells (``merged_axes``), so flying a subset later loses none."""
     path = out / ("fidelity.md" if against is PAPER else
                   f"fidelity_vs_{cell_csv(out, against, '').parent.name}.md")
-    rungs, planners = merged_axes(path, rungs, planners)
-    cells = summarise(out, rungs, planners, against)
+    all_rungs, all_planners = merged_axes(path, rungs, planners)  # the file keeps every row it had
+    cells = summarise(out, all_rungs, all_planners, against)
+    print(table(cells, rungs, planners, against))                 # this run's cells
     out.mkdir(parents=True, exist_ok=True)
     head = f"# Fidelity ladder on {args.world} ({args.protocol}, seed {args.seed})\n\n"
-    path.write_text(head + table(cells, rungs, planners, against))
+    path.write_text(head + table(cells, all_rungs, all_planners, against))
     if against is PAPER:
-        plot(cells, rungs, planners, out / "fidelity.png", f"{args.world}: success by rung")
+        plot(cells, all_rungs, all_planners, out / "fidelity.png", f"{args.world}: success by rung")
+    return 0
 
 
 if __name__ == "__main__":

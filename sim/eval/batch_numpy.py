@@ -231,7 +231,7 @@ class NumpyPlan:
             swept = swept_batch(self.dirs, sensed, body.obstacle_radius_m, p.obstacle_cfg, rmax)
         near = near_field_ranges(sensed, swept, body.near_field_m, min(p.obstacle_cfg.radius_m, rmax))
         Af, A = obstacle_batch(self.dirs, near, v, p.obstacle_cfg, rmax,
-                               swept if body.near_field_m > 0 and body.near_field_brakes else None)
+                               swept if body.brakes_on_swept else None)
         y, series = self.directions(lanes, x, v, dist, goal, time_s)
         f_goal = goal_batch(x, v, goal, y, p.goal_cfg)
         return resolve_batch(Af, A, f_goal, p.rmp_cfg.rtol, p.rmp_cfg.atol), series

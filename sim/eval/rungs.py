@@ -194,14 +194,14 @@ LEVERS += [Rung(f"{base}+{tag}", "lever", f"{_as(base)}, the goal attractor {sca
                 (_BY_NAME[base].overrides if base != "point" else PAPER.overrides) + gains)
            for tag, (gains, scale) in GOAL_GAINS.items() for base in ("point", *_GOAL_BASES)]
 _BY_NAME = {r.name: r for r in LEVERS}
-LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the body only in the obstacle policies' "
-                f"{m:.1f} m near field", _BY_NAME[base].overrides + (("planner.body.near_field_m", m),))
-           for tag, m in NEAR_FIELDS_M.items()
-           for base in (*_GOAL_BASES, "point+body+net+turn2+goal15", "full+body+predict+net+turn2+goal15")]
+_NEAR = [Rung(f"{base}+{tag}", "lever", f"as {base}, the body only in the obstacle policies' "
+              f"{m:.1f} m near field", _BY_NAME[base].overrides + (("planner.body.near_field_m", m),))
+         for tag, m in NEAR_FIELDS_M.items()
+         for base in (*_GOAL_BASES, "point+body+net+turn2+goal15", "full+body+predict+net+turn2+goal15")]
+LEVERS += _NEAR
 # ... and with the damping (braking on the closing speed) kept on the body's swept ranges everywhere
 # (``BodyConfig.near_field_brakes``): in full realism the near field alone trades the point mass's
 # local minima for collisions, a lagging quadrotor braking late on the point's ranges.
-_NEAR = [r for r in LEVERS if r.overrides and r.overrides[-1][0] == "planner.body.near_field_m"]
 LEVERS += [Rung(f"{r.name}+brakes", "lever", f"as {r.name}, the damping on the body's ranges everywhere",
                 r.overrides + (("planner.body.near_field_brakes", True),)) for r in _NEAR]
 # ... and with a tracking margin in the near field (``BodyConfig.margin_m``, the +margin3 value):
