@@ -34,7 +34,14 @@ from planner.policies import (
 from planner.raymemory import DEFAULT_MEMORY, RayMemory, RayMemoryConfig
 from planner.registry import register
 from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
-from planner.sweep import DEFAULT_BODY, BodyConfig, near_field_ranges, network_ranges, swept_sphere_ranges
+from planner.sweep import (
+    DEFAULT_BODY,
+    BodyConfig,
+    near_field_ranges,
+    network_ranges,
+    reexpressed_ranges,
+    swept_sphere_ranges,
+)
 from scenes.constants import N_RAYS
 from scenes.halton import halton_directions
 
@@ -55,6 +62,13 @@ def compile_step_kernels() -> None:
     raycast_obstacle_policy(one_ray, np.array([1.0]), np.zeros(3))
     f_goal, _ = goal_policy(np.zeros(3), np.zeros(3), np.ones(3), DEFAULT_GOAL, np.ones(3))
     resolve_with_identity(ob.Af, ob.A, f_goal, DEFAULT_RMP.rtol, DEFAULT_RMP.atol)
+
+
+def frame_offset(obs: Observation) -> np.ndarray | None:
+    """Where the frame was cast from, less where the planner is (3,) m, world frame
+    (``Observation.ray_origin_m - position_m``); None when they coincide."""
+    offset = obs.ray_origin_m - obs.position_m
+    return offset if offset.any() else None
 
 
 class RmpPlanner:
@@ -111,11 +125,9 @@ class RmpPlanner:
             raise RuntimeError(f"{self.name}: call reset() before step()")
         if self.view is not None:
             obs = self.view.view(obs)
-        body, sensed = self.body_cfg, obs
-        if body.for_network:  # the network reads the body's swept ranges (as sim.eval.batch)
-            obs = dataclasses.replace(obs, ray_distance_m=network_ranges(
-                obs.ray_dirs, obs.ray_distance_m, body, obs.max_range_m))
-        ob = self._obstacles(sensed, obs)
+        frame, offset = obs, (frame_offset(obs) if self.body_cfg.reexpress else None)
+        sensed, obs = self._readings(frame, offset)
+        ob = self._obstacles(frame, sensed, obs, offset)
         y, outputs = self.direction_source.direction(obs, self._goal_m)
         y = self._turn_limited(y, obs.time_s)
         f_goal, A_goal = goal_policy(obs.position_m, obs.velocity_mps, self._goal_m, self.goal_cfg, y)
@@ -124,16 +136,31 @@ class RmpPlanner:
                  PolicyTerm("goal", f_goal, A_goal, f_goal))  # A_goal = I: resolves to f_goal
         return PlanStep(accel, terms, time.perf_counter() - t0, outputs)
 
-    def _obstacles(self, sensed: Observation, obs: Observation):
-        """The summed obstacle RMP on the sensor's reading ``sensed``, for the body (and its margin)
-        of ``body_cfg``; ``obs`` is the direction source's reading (the swept ranges with
-        ``for_network``, which then serve the policies too). A near field (``near_field_m``) blends
-        the swept ranges back to the sensor's beyond it (``planner.sweep.near_field_ranges``); with
+    def _readings(self, frame: Observation, offset: np.ndarray | None) -> tuple[Observation, Observation]:
+        """(the frame read from the planner's position: ``frame`` itself unless ``offset``, the
+        direction source's reading: that, or with ``for_network`` the body's swept ranges)."""
+        d, L = frame.ray_distance_m, frame.max_range_m
+        sensed = frame if offset is None else dataclasses.replace(
+            frame, ray_origin_m=frame.position_m,
+            ray_distance_m=reexpressed_ranges(frame.ray_dirs, d, offset, L))
+        if not self.body_cfg.for_network:
+            return sensed, sensed
+        return sensed, dataclasses.replace(sensed, ray_distance_m=network_ranges(  # as sim.eval.batch
+            frame.ray_dirs, d, self.body_cfg, L, offset))
+
+    def _obstacles(self, frame: Observation, sensed: Observation, obs: Observation,
+                   offset: np.ndarray | None):
+        """The summed obstacle RMP on the sensor's reading, for the body (and its margin) of
+        ``body_cfg``: ``frame`` as cast, ``sensed`` that reading from the planner's position (the
+        frame itself unless ``reexpress``, ``offset`` (3,) m the frame's origin less that
+        position), ``obs`` the direction source's reading (the swept ranges with ``for_network``,
+        which then serve the policies too). A near field (``near_field_m``) blends the swept ranges
+        back to the sensor's beyond it (``planner.sweep.near_field_ranges``); with
         ``near_field_brakes`` the damping term keeps the swept ranges."""
         body, cfg = self.body_cfg, self.obstacle_cfg
         cutoff = min(cfg.radius_m, sensed.max_range_m)
         swept = obs.ray_distance_m if body.obstacles_read_network_ranges else swept_sphere_ranges(
-            sensed.ray_dirs, sensed.ray_distance_m, body.obstacle_radius_m, sensed.max_range_m, cutoff)
+            frame.ray_dirs, frame.ray_distance_m, body.obstacle_radius_m, frame.max_range_m, cutoff, offset)
         dist = near_field_ranges(sensed.ray_distance_m, swept, body.near_field_m, cutoff)
         return raycast_obstacle_policy(sensed.ray_dirs, dist, sensed.velocity_mps, cfg, sensed.max_range_m,
                                        damp_distance_m=swept if body.brakes_on_swept else None)

@@ -56,6 +56,11 @@ class BodyConfig:
     point robot's while the barrier at contact is the body's. ``near_field_brakes`` keeps the
     policies' damping (braking on the closing speed) on the swept ranges everywhere: only the
     speed-independent repulsion and weight, which shape the local minima, read the blend.
+    ``reexpress`` reads a frame cast from elsewhere (``Observation.ray_origin_m``, the pose the
+    loop stamps on it) from the planner's own position: the hits move by the offset between the
+    two, exactly for the swept ranges of the points, to first order for the sensor's ranges
+    (``reexpressed_ranges``), so that the obstacle policies and the network see the world from the
+    state the planner integrates rather than from the body that lags it.
     """
 
     radius_m: float = 0.0
@@ -63,6 +68,7 @@ class BodyConfig:
     margin_m: float = later_field(0.0)       # twenty-second session; 0: every recorded hash stands
     near_field_m: float = later_field(0.0)   # thirtieth session; 0: the swept ranges everywhere
     near_field_brakes: bool = later_field(False)  # thirtieth session; off: the damping reads the blend
+    reexpress: bool = later_field(False)     # thirty-first session; off: a frame reads as cast from here
 
     @property
     def obstacle_radius_m(self) -> float:
@@ -88,6 +94,8 @@ class BodyConfig:
             raise ValueError(f"BodyConfig.near_field_m must be finite and >= 0, got {self.near_field_m}")
         if not isinstance(self.near_field_brakes, bool):
             raise ValueError(f"BodyConfig.near_field_brakes must be a bool, got {self.near_field_brakes!r}")
+        if not isinstance(self.reexpress, bool):
+            raise ValueError(f"BodyConfig.reexpress must be a bool, got {self.reexpress!r}")
         if not isinstance(self.for_network, bool):
             raise ValueError(f"BodyConfig.for_network must be a bool, got {self.for_network!r}")
 
@@ -137,29 +145,54 @@ def _sweep(ray_dirs, ray_distance_m, pts, radius_m, cutoff_m):  # pragma: no cov
 
 
 def swept_sphere_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, radius_m: float,
-                        max_range_m: float = np.inf, cutoff_m: float = np.inf) -> np.ndarray:
+                        max_range_m: float = np.inf, cutoff_m: float = np.inf,
+                        offset_m: np.ndarray | None = None) -> np.ndarray:
     """Configuration-space ranges (N,) m of a sphere of ``radius_m`` (module doc).
 
     ray_dirs (N, 3) unit directions (world frame); ray_distance_m (N,) ranges, a miss reads
     ``max_range_m`` or inf; ``cutoff_m``: ranges at or beyond it need not be exact (the obstacle
     policy's radius ``r``), only >= ``cutoff_m``. ``radius_m`` 0 returns the ranges unchanged.
+    ``offset_m`` (3,) m, world frame: the sphere's centre sits at the sensor minus it (the sensor's
+    origin less the planner's position), so every hit moves by ``offset_m`` and each ray's own
+    range is its first-order value (``reexpressed_ranges``), exact for the points.
     """
     dist = np.ascontiguousarray(ray_distance_m, dtype=np.float64)
-    if radius_m <= 0:
+    if offset_m is not None:
+        cap = reexpressed_ranges(ray_dirs, dist, offset_m, max_range_m)
+        if radius_m <= 0:
+            return cap
+    elif radius_m <= 0:
         return dist
     dirs = np.ascontiguousarray(ray_dirs, dtype=np.float64)
     reach = cutoff_m + 2.0 * radius_m if np.isfinite(cutoff_m) else np.inf
-    pts = _near_points(dirs, dist, float(max_range_m), float(reach))
-    return _sweep(dirs, dist, pts, float(radius_m), float(cutoff_m))
+    if offset_m is None:
+        return _sweep(dirs, dist, _near_points(dirs, dist, float(max_range_m), float(reach)),
+                      float(radius_m), float(cutoff_m))
+    offset = np.asarray(offset_m, dtype=np.float64)
+    pts = _near_points(dirs, dist, float(max_range_m), float(reach + np.linalg.norm(offset))) + offset
+    return _sweep(dirs, cap, pts, float(radius_m), float(cutoff_m))
+
+
+def reexpressed_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, offset_m: np.ndarray,
+                       max_range_m: float) -> np.ndarray:
+    """The sensor's ranges (N,) m read from a point ``offset_m`` (3,) m behind the sensor (world
+    frame; the sensor's origin less that point): a hit's range grows by ``offset_m . r_i`` (exact
+    for a surface facing the ray head-on), held to [0, ``max_range_m``]; a miss (or NaN) stays."""
+    d = np.asarray(ray_distance_m, dtype=np.float64)
+    shift = np.asarray(ray_dirs, dtype=np.float64) @ np.asarray(offset_m, dtype=np.float64)
+    shifted = np.clip(d + shift, 0.0, max_range_m)
+    return np.where(d < max_range_m, shifted, d)
 
 
 def network_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, body: BodyConfig,
-                   max_range_m: float) -> np.ndarray:
+                   max_range_m: float, offset_m: np.ndarray | None = None) -> np.ndarray:
     """The ranges (N,) m a direction source reads: the sensor's, or with ``body.for_network`` (and
-    a radius) the swept-sphere ranges without a cutoff, exact to ``max_range_m``."""
+    a radius) the swept-sphere ranges without a cutoff, exact to ``max_range_m``; both read from
+    ``offset_m`` behind the sensor when given (``swept_sphere_ranges``)."""
     if not (body.for_network and body.radius_m > 0):
-        return ray_distance_m
-    return swept_sphere_ranges(ray_dirs, ray_distance_m, body.radius_m, max_range_m)
+        return ray_distance_m if offset_m is None else reexpressed_ranges(
+            ray_dirs, ray_distance_m, offset_m, max_range_m)
+    return swept_sphere_ranges(ray_dirs, ray_distance_m, body.radius_m, max_range_m, offset_m=offset_m)
 
 
 def near_field_ranges(point_m: np.ndarray, swept_m: np.ndarray, near_field_m: float,

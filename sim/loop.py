@@ -73,6 +73,14 @@ class StateNoiseConfig:
             raise ValueError("state noise standard deviations must be >= 0")
 
 
+# Where a frame says it was cast from (``Observation.ray_origin_m``, thirty-first session): "planner",
+# the planner's own state when it was cast (the paper's loop, where the two are one); "estimate",
+# the body's position as the estimator measured it then (``StateNoiseConfig``'s noise), the pose a
+# real point cloud is registered with; "true", the body's true position, a diagnostic bound no
+# vehicle has. A planner with ``BodyConfig.reexpress`` reads the frame from its own position.
+FRAME_ORIGINS = ("planner", "estimate", "true")
+
+
 @dataclass(frozen=True)
 class EpisodeConfig:
     max_steps: int = 2000            # rmp_dl configs/default general_config.yml planner.max_length
@@ -85,10 +93,13 @@ class EpisodeConfig:
     state_noise: StateNoiseConfig = later(default_factory=StateNoiseConfig)
     heading_rate_max_radps: float = later(0.0)  # turning sensor's yaw-rate cap; 0 = none (PX4: 45 deg/s)
     predict_latency: bool = later(False)  # plan from the state the pending commands lead to (Smith predictor)
+    frame_origin: str = later("planner")  # the pose a frame is stamped with (FRAME_ORIGINS)
 
     def __post_init__(self) -> None:
         if self.sensor_rate_hz < 0 or self.latency_steps < 0 or self.heading_rate_max_radps < 0:
             raise ValueError("sensor_rate_hz, latency_steps and heading_rate_max_radps must be >= 0")
+        if self.frame_origin not in FRAME_ORIGINS:
+            raise ValueError(f"frame_origin must be one of {FRAME_ORIGINS}, got {self.frame_origin!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,16 +157,27 @@ class Senses:
         self.frame: tuple[int, Reading, np.ndarray] | None = None  # (frame index, reading, origin estimate)
         self.pending = collections.deque(np.zeros(3) for _ in range(cfg.latency_steps))
         self.applied = np.zeros(3)  # the command acting this period (the vehicle's trapezoid's a0)
+        self.measured_m: np.ndarray | None = None  # the body's measured position this period (estimate)
 
     def estimate(self, vehicle: Vehicle, state: VehicleState) -> tuple[np.ndarray, np.ndarray]:
         """The planner's position (3,) m and velocity (3,) m/s: ``vehicle.planner_state`` given the
-        body's state as the estimator measures it (the true state plus noise)."""
+        body's state as the estimator measures it (the true state plus noise). Keeps the measured
+        position (``measured_m``) for a frame's pose (``EpisodeConfig.frame_origin``)."""
         if self.state_rng is None:
+            self.measured_m = np.asarray(state.position_m, float)
             return self.predict(*vehicle.planner_state(state))
         n = self.cfg.state_noise
         measured = (state.position_m + n.position_std_m * self.state_rng.standard_normal(3),
                     state.velocity_mps + n.velocity_std_mps * self.state_rng.standard_normal(3))
+        self.measured_m = measured[0]
         return self.predict(*vehicle.planner_state(state, measured))
+
+    def frame_pose(self, planner_m: np.ndarray, state: VehicleState) -> np.ndarray:
+        """The origin (3,) m a new frame is stamped with (``EpisodeConfig.frame_origin``)."""
+        origin = self.cfg.frame_origin
+        if origin == "estimate":
+            return self.measured_m.copy()
+        return np.array(state.position_m, float) if origin == "true" else planner_m
 
     def predict(self, position_m: np.ndarray, velocity_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """With ``cfg.predict_latency``: the planner's state (3,), (3,) carried through the commands
@@ -190,7 +212,7 @@ class Senses:
         index = self._frame_index(state.time_s, step)
         if self.frame is None or self.frame[0] != index:
             reading = self.sensor.read(state.position_m, rng=self.rng, heading_rad=self.heading)
-            self.frame = (index, reading, position)
+            self.frame = (index, reading, self.frame_pose(position, state))
         _, reading, origin_estimate = self.frame
         obs = Observation(position_m=position, velocity_mps=velocity, ray_dirs=reading.dirs,
                           ray_distance_m=reading.distance_m, max_range_m=self.sensor.cfg.max_range_m,

@@ -210,6 +210,20 @@ LEVERS += [Rung(f"{r.name}+margin3", "lever", f"as {r.name}, a {MARGINS_M['margi
                 "margin in the near field", r.overrides + (("planner.body.margin_m", MARGINS_M["margin3"]),))
            for r in _NEAR]
 
+# The frame read from the planner's own state (``BodyConfig.reexpress``, thirty-first session): in
+# full realism the obstacle policies read rays cast from the body, which lags the reference the
+# planner integrates by the attitude loop, so the near field's barrier acts on a delayed position
+# and in a narrow gap the body and the command swing into a growing lateral cycle (the traces of
+# the thirty-first section). Re-expressed at the planner's position by the pose the frame is
+# stamped with: the estimator's (``loop.frame_origin`` "estimate", the lever) or the true one
+# ("true", a diagnostic bound). A point mass's frame is cast from where it plans: no change there.
+FRAME_POSES = {"reexpress": "estimate", "reexpress_true": "true"}
+_BY_NAME = {r.name: r for r in LEVERS}
+LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the frame read from the planner's state by the "
+                f"{'estimated' if pose == 'estimate' else 'true (diagnostic)'} pose",
+                _BY_NAME[base].overrides + (("planner.body.reexpress", True), ("loop.frame_origin", pose)))
+           for tag, pose in FRAME_POSES.items()
+           for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6")]
 
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration
 # space, and latency compensation once there is latency): what each step of realism costs the
