@@ -157,19 +157,16 @@ def swept_sphere_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, radius
     range is its first-order value (``reexpressed_ranges``), exact for the points.
     """
     dist = np.ascontiguousarray(ray_distance_m, dtype=np.float64)
-    if offset_m is not None:
-        cap = reexpressed_ranges(ray_dirs, dist, offset_m, max_range_m)
-        if radius_m <= 0:
-            return cap
-    elif radius_m <= 0:
-        return dist
+    cap = dist if offset_m is None else reexpressed_ranges(ray_dirs, dist, offset_m, max_range_m)
+    if radius_m <= 0:
+        return cap
     dirs = np.ascontiguousarray(ray_dirs, dtype=np.float64)
     reach = cutoff_m + 2.0 * radius_m if np.isfinite(cutoff_m) else np.inf
     if offset_m is None:
-        return _sweep(dirs, dist, _near_points(dirs, dist, float(max_range_m), float(reach)),
-                      float(radius_m), float(cutoff_m))
-    offset = np.asarray(offset_m, dtype=np.float64)
-    pts = _near_points(dirs, dist, float(max_range_m), float(reach + np.linalg.norm(offset))) + offset
+        pts = _near_points(dirs, dist, float(max_range_m), float(reach))
+    else:  # the hits as seen from the planner; gather the few that move within reach
+        offset = np.asarray(offset_m, dtype=np.float64)
+        pts = _near_points(dirs, dist, float(max_range_m), float(reach + np.linalg.norm(offset))) + offset
     return _sweep(dirs, cap, pts, float(radius_m), float(cutoff_m))
 
 

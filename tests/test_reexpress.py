@@ -17,18 +17,8 @@ from sim.eval.rungs import RUNGS
 from sim.loop import EpisodeConfig, StateNoiseConfig, run_episode
 from sim.sensing.rays import RaySensor, SensorConfig
 from sim.vehicles import Quadrotor, QuadrotorConfig
-
-R = 0.1
-MISS = 10.0
-DOWN = np.array([[0.0, 0.0, -1.0]])
-
-
-def _floor(dirs: np.ndarray, height_m: float) -> np.ndarray:
-    """Ranges (N,) from a point ``height_m`` above the plane z = 0 (misses read MISS)."""
-    down = -dirs[:, 2]
-    with np.errstate(divide="ignore"):
-        d = np.where(down > 0, height_m / down, np.inf)
-    return np.minimum(d, MISS)
+from tests.test_sweep import MISS, R
+from tests.test_sweep import _wall as _floor  # ranges from a point that far above a plane
 
 
 def test_reexpressed_ranges_hand_solved():
