@@ -37,6 +37,7 @@ from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
 from planner.sweep import (
     DEFAULT_BODY,
     BodyConfig,
+    led_ranges,
     near_field_ranges,
     network_ranges,
     reexpressed_ranges,
@@ -156,14 +157,17 @@ class RmpPlanner:
         position), ``obs`` the direction source's reading (the swept ranges with ``for_network``,
         which then serve the policies too). A near field (``near_field_m``) blends the swept ranges
         back to the sensor's beyond it (``planner.sweep.near_field_ranges``); with
-        ``near_field_brakes`` the damping term keeps the swept ranges."""
+        ``near_field_brakes`` the damping term keeps the swept ranges; ``lead_s`` reads both ahead
+        along the planner's velocity (``planner.sweep.led_ranges``)."""
         body, cfg = self.body_cfg, self.obstacle_cfg
         cutoff = min(cfg.radius_m, sensed.max_range_m)
         swept = obs.ray_distance_m if body.obstacles_read_network_ranges else swept_sphere_ranges(
             frame.ray_dirs, frame.ray_distance_m, body.obstacle_radius_m, frame.max_range_m, cutoff, offset)
         dist = near_field_ranges(sensed.ray_distance_m, swept, body.near_field_m, cutoff)
-        return raycast_obstacle_policy(sensed.ray_dirs, dist, sensed.velocity_mps, cfg, sensed.max_range_m,
-                                       damp_distance_m=swept if body.brakes_on_swept else None)
+        v, damp = sensed.velocity_mps, (swept if body.brakes_on_swept else None)
+        dist = led_ranges(sensed.ray_dirs, dist, v, body.lead_s, cutoff)
+        damp = None if damp is None else led_ranges(sensed.ray_dirs, damp, v, body.lead_s, cutoff)
+        return raycast_obstacle_policy(sensed.ray_dirs, dist, v, cfg, sensed.max_range_m, damp_distance_m=damp)
 
     def _turn_limited(self, y: np.ndarray | None, time_s: float) -> np.ndarray | None:
         """The guided direction ``y`` (3,) turned from the last step's by at most

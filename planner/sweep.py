@@ -60,7 +60,11 @@ class BodyConfig:
     loop stamps on it) from the planner's own position: the hits move by the offset between the
     two, exactly for the swept ranges of the points, to first order for the sensor's ranges
     (``reexpressed_ranges``), so that the obstacle policies and the network see the world from the
-    state the planner integrates rather than from the body that lags it.
+    state the planner integrates rather than from the body that lags it. ``lead_s`` > 0 reads the
+    obstacle policies' ranges that long ahead along the planner's velocity (``led_ranges``): a
+    phase lead over the vehicle's acceleration lag, so that the barrier answers where the body
+    will be when the command takes hold (the quadrotor's attitude loop and rotors, about 0.15 s;
+    0 for the point mass, which answers at once). The network's input is not led.
     """
 
     radius_m: float = 0.0
@@ -69,6 +73,7 @@ class BodyConfig:
     near_field_m: float = later_field(0.0)   # thirtieth session; 0: the swept ranges everywhere
     near_field_brakes: bool = later_field(False)  # thirtieth session; off: the damping reads the blend
     reexpress: bool = later_field(False)     # thirty-first session; off: a frame reads as cast from here
+    lead_s: float = later_field(0.0)         # thirty-second session; 0: the policies read the present
 
     @property
     def obstacle_radius_m(self) -> float:
@@ -92,6 +97,8 @@ class BodyConfig:
             raise ValueError(f"BodyConfig.margin_m must be finite and >= 0, got {self.margin_m}")
         if not (np.isfinite(self.near_field_m) and self.near_field_m >= 0):
             raise ValueError(f"BodyConfig.near_field_m must be finite and >= 0, got {self.near_field_m}")
+        if not (np.isfinite(self.lead_s) and self.lead_s >= 0):
+            raise ValueError(f"BodyConfig.lead_s must be finite and >= 0, got {self.lead_s}")
         if not isinstance(self.near_field_brakes, bool):
             raise ValueError(f"BodyConfig.near_field_brakes must be a bool, got {self.near_field_brakes!r}")
         if not isinstance(self.reexpress, bool):
@@ -206,3 +213,17 @@ def near_field_ranges(point_m: np.ndarray, swept_m: np.ndarray, near_field_m: fl
         return swept_m
     d, t = np.minimum(point_m, cutoff_m), np.minimum(swept_m, cutoff_m)
     return t + (d - t) * np.minimum(t / near_field_m, 1.0)
+
+
+def led_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, velocity_mps: np.ndarray,
+               lead_s: float, cutoff_m: float) -> np.ndarray:
+    """The obstacle policies' ranges (..., N) m read ``lead_s`` ahead along ``velocity_mps`` (..., 3)
+    m/s (world frame, ``ray_dirs`` (N, 3) unit): a hit's range falls by ``lead_s * v . r_i`` (its
+    closing over the lead; exact for a surface facing the ray head-on), held to [0, ``cutoff_m``];
+    a range at or past ``cutoff_m`` (the policy's radius: ignored) or NaN stays. ``lead_s`` 0
+    returns the ranges unchanged."""
+    if lead_s <= 0:
+        return ray_distance_m
+    d = np.asarray(ray_distance_m, dtype=np.float64)
+    closing = np.asarray(velocity_mps, dtype=np.float64) @ np.asarray(ray_dirs, dtype=np.float64).T
+    return np.where(d < cutoff_m, np.clip(d - lead_s * closing, 0.0, cutoff_m), d)

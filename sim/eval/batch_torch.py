@@ -171,9 +171,9 @@ def check_torch_plan(planner: RmpPlanner) -> None:
     if not (type(src) is StraightLineDirection or network):
         raise ConfigError(f"--rmp torch plans with the straight line or a top-k network, not "
                           f"{type(src).__name__}; use --rmp numpy")
-    if body.obstacle_radius_m > 0 or body.for_network:
-        raise ConfigError("--rmp torch plans for the paper's point robot; a body radius in the "
-                          "policies needs --rmp numpy")
+    if body.obstacle_radius_m > 0 or body.for_network or body.lead_s > 0:
+        raise ConfigError("--rmp torch plans for the paper's point robot; a body radius or a lead in "
+                          "the policies needs --rmp numpy")
 
 
 class TorchPlan:

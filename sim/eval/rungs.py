@@ -30,7 +30,8 @@ compensation, ``sim.loop.Senses.predict``); ``+envelope``: the quadrotor's refer
 command held to the airframe's thrust envelope (``control.thrust_envelope``); ``+marginN``: the
 obstacle policies keep N cm of tracking margin beyond the body (``BodyConfig.margin_m``); ``+turnN``:
 the guided goal direction turns at most N rad/s (``GoalConfig.turn_rate_max_radps``);
-``+integral``: the quadrotor's position loop integrates its error (``ControllerGains.k_i_per_s3``);
+``+leadN``: the obstacle policies read the frame ahead along the planner's velocity by the
+vehicle's acceleration lag (``BodyConfig.lead_s``); ``+integral``: the quadrotor's position loop integrates its error (``ControllerGains.k_i_per_s3``);
 and the learned planners' ray memory (``planner.raymemory``), for the network's input only or,
 ``for_obstacles``, as the view every policy of the planner reads (the baseline included). The
 ``levered`` group flies the quadrotor ladder again with the body levers on every step
@@ -223,6 +224,19 @@ LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the frame read from the p
                 f"{'estimated' if pose == 'estimate' else 'true (diagnostic)'} pose",
                 _BY_NAME[base].overrides + (("planner.body.reexpress", True), ("loop.frame_origin", pose)))
            for tag, pose in FRAME_POSES.items()
+           for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6")]
+
+# A lead over the vehicle's acceleration lag in the obstacle policies (``BodyConfig.lead_s``,
+# thirty-second session): the frame's ranges read that long ahead along the planner's velocity, a
+# phase lead against the lag cycle the thirty-first section traced (the barrier pushing on a body that
+# answers about 0.15 s late). 0.15 s is that lag: the attitude loop's 0.13 s (above) and the rotors'
+# 0.02 s; half of it beside. Both written down before any was flown; chosen between on the tuning
+# split. A point mass answers at once: its lead is 0, so the point-mass rungs stand as flown.
+LEADS_S = {"lead8": 0.075, "lead15": 0.15}
+_BY_NAME = {r.name: r for r in LEVERS}
+LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the obstacle policies read {lead:.3f} s ahead "
+                "along the planner's velocity", _BY_NAME[base].overrides + (("planner.body.lead_s", lead),))
+           for tag, lead in LEADS_S.items()
            for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6")]
 
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration
