@@ -140,6 +140,9 @@ def _loop(cfg, episodes, planner_of=None):
     ("baseline", 4, "280", (("planner.body.radius_m", "0.1"), ("vehicle.params.robot_radius_m", "0.1"),
                             ("planner.body.near_field_m", "0.3"), ("planner.body.near_field_brakes", "true")),
      {"success", "timeout"}),                           # the near field and its brakes per lane
+    ("baseline", 3, "280", (("planner.body.radius_m", "0.1"), ("vehicle.params.robot_radius_m", "0.1"),
+                            ("planner.body.near_field_m", "0.6"), ("planner.body.lead_s", "0.15")),
+     {"success", "timeout"}),                           # the lead along each lane's velocity
 ])
 def test_batch_reproduces_the_loop(episodes, planner, lanes, steps, extra, outcomes):
     cfg = _cfg(planner, ("loop.max_steps", steps), *extra)
