@@ -167,7 +167,8 @@ class RmpPlanner:
         v, damp = sensed.velocity_mps, (swept if body.brakes_on_swept else None)
         dist = led_ranges(sensed.ray_dirs, dist, v, body.lead_s, cutoff)
         damp = None if damp is None else led_ranges(sensed.ray_dirs, damp, v, body.lead_s, cutoff)
-        return raycast_obstacle_policy(sensed.ray_dirs, dist, v, cfg, sensed.max_range_m, damp_distance_m=damp)
+        return raycast_obstacle_policy(sensed.ray_dirs, dist, v, cfg, sensed.max_range_m,
+                                       damp_distance_m=damp)
 
     def _turn_limited(self, y: np.ndarray | None, time_s: float) -> np.ndarray | None:
         """The guided direction ``y`` (3,) turned from the last step's by at most

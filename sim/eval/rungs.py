@@ -31,7 +31,8 @@ command held to the airframe's thrust envelope (``control.thrust_envelope``); ``
 obstacle policies keep N cm of tracking margin beyond the body (``BodyConfig.margin_m``); ``+turnN``:
 the guided goal direction turns at most N rad/s (``GoalConfig.turn_rate_max_radps``);
 ``+leadN``: the obstacle policies read the frame ahead along the planner's velocity by the
-vehicle's acceleration lag (``BodyConfig.lead_s``); ``+integral``: the quadrotor's position loop integrates its error (``ControllerGains.k_i_per_s3``);
+vehicle's acceleration lag (``BodyConfig.lead_s``); ``+integral``: the quadrotor's position loop
+integrates its error (``ControllerGains.k_i_per_s3``);
 and the learned planners' ray memory (``planner.raymemory``), for the network's input only or,
 ``for_obstacles``, as the view every policy of the planner reads (the baseline included). The
 ``levered`` group flies the quadrotor ladder again with the body levers on every step
