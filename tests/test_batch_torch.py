@@ -107,6 +107,7 @@ def test_torch_plan_flies_the_loops_episodes(episodes, planner, atol):
 @pytest.mark.parametrize("planner, extra, match", [
     ("expert", (), "straight line or a top-k network"),
     ("baseline", (("planner.body.radius_m", "0.1"),), "point robot"),
+    ("baseline", (("planner.body.lead_s", "0.15"),), "a lead"),
 ])
 def test_torch_plan_refuses_what_it_does_not_port(episodes, planner, extra, match):
     cfg = _cfg(planner, *extra)
