@@ -13,19 +13,6 @@
 # once, so its lead is 0.
 #   usage: [SPLITS=tune] [LEADS="lead8 lead15"] [PLANNERS="ffn_body64_hold baseline"]
 #          [RUNS=200] [JOBS=2] [OUT=results/fidelity] bash results/fidelity/lead.sh
-# Each split's cells go to OUT/<split dir> beside its paper rung (sb120, sb120_tune, sb120_confirm).
+# Each split's cells go to OUT/<split dir> beside its paper rung (results/fidelity/near6_cells.sh).
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-declare -A WORLD=([committed]=sphere_box:120 [tune]=sphere_box:120:1000 [confirm]=sphere_box:120:2000)
-declare -A SEED=([committed]=0 [tune]=1 [confirm]=2)
-declare -A DIR=([committed]=sb120 [tune]=sb120_tune [confirm]=sb120_confirm)
-declare -A RUNG=([ffn_body64_hold]=full+body+predict+net+turn2+near6 [baseline]=full+body+predict+near6)
-for split in ${SPLITS:-tune}; do
-  for lead in ${LEADS:-lead8 lead15}; do
-    for planner in ${PLANNERS:-ffn_body64_hold baseline}; do
-      python -m sim.fidelity --world "${WORLD[$split]}" --seed "${SEED[$split]}" --planners "$planner" \
-        --rungs "${RUNG[$planner]}+$lead" --runs "${RUNS:-200}" --max-steps 1000 --jobs "${JOBS:-2}" \
-        --out "${OUT:-results/fidelity}/${DIR[$split]}"
-    done
-  done
-done
+TAGS="${LEADS:-lead8 lead15}" exec bash "$(dirname "$0")/near6_cells.sh"
