@@ -37,9 +37,8 @@ from planner.rmp import DEFAULT_RMP, RmpConfig, resolve, resolve_with_identity
 from planner.sweep import (
     DEFAULT_BODY,
     BodyConfig,
-    led_ranges,
-    near_field_ranges,
     network_ranges,
+    policy_ranges,
     reexpressed_ranges,
     swept_sphere_ranges,
 )
@@ -163,11 +162,9 @@ class RmpPlanner:
         cutoff = min(cfg.radius_m, sensed.max_range_m)
         swept = obs.ray_distance_m if body.obstacles_read_network_ranges else swept_sphere_ranges(
             frame.ray_dirs, frame.ray_distance_m, body.obstacle_radius_m, frame.max_range_m, cutoff, offset)
-        dist = near_field_ranges(sensed.ray_distance_m, swept, body.near_field_m, cutoff)
-        v, damp = sensed.velocity_mps, (swept if body.brakes_on_swept else None)
-        dist = led_ranges(sensed.ray_dirs, dist, v, body.lead_s, cutoff)
-        damp = None if damp is None else led_ranges(sensed.ray_dirs, damp, v, body.lead_s, cutoff)
-        return raycast_obstacle_policy(sensed.ray_dirs, dist, v, cfg, sensed.max_range_m,
+        dist, damp = policy_ranges(sensed.ray_dirs, sensed.ray_distance_m, swept, sensed.velocity_mps, body,
+                                   cutoff)
+        return raycast_obstacle_policy(sensed.ray_dirs, dist, sensed.velocity_mps, cfg, sensed.max_range_m,
                                        damp_distance_m=damp)
 
     def _turn_limited(self, y: np.ndarray | None, time_s: float) -> np.ndarray | None:

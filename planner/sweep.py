@@ -227,3 +227,17 @@ def led_ranges(ray_dirs: np.ndarray, ray_distance_m: np.ndarray, velocity_mps: n
     d = np.asarray(ray_distance_m, dtype=np.float64)
     closing = np.asarray(velocity_mps, dtype=np.float64) @ np.asarray(ray_dirs, dtype=np.float64).T
     return np.where(d < cutoff_m, np.clip(d - lead_s * closing, 0.0, cutoff_m), d)
+
+
+def policy_ranges(ray_dirs: np.ndarray, point_m: np.ndarray, swept_m: np.ndarray, velocity_mps: np.ndarray,
+                  body: BodyConfig, cutoff_m: float) -> tuple[np.ndarray, np.ndarray | None]:
+    """(the ranges (..., N) m the obstacle policies read, those their damping term reads; None: the
+    same) for ``body``: the sensor's ranges ``point_m`` and the body's swept ones ``swept_m`` blended
+    in the near field (``near_field_ranges``), the damping on the swept ranges with the near
+    field's brakes, both led along ``velocity_mps`` (..., 3) m/s by ``body.lead_s``
+    (``led_ranges``). As ``planner.reactive.RmpPlanner`` steps and ``sim.eval.batch`` batches."""
+    dist = near_field_ranges(point_m, swept_m, body.near_field_m, cutoff_m)
+    dist = led_ranges(ray_dirs, dist, velocity_mps, body.lead_s, cutoff_m)
+    if not body.brakes_on_swept:
+        return dist, None
+    return dist, led_ranges(ray_dirs, swept_m, velocity_mps, body.lead_s, cutoff_m)

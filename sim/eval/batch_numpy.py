@@ -29,7 +29,7 @@ from planner.npnet import decode_topk_one
 from planner.policies import GoalConfig, ObstacleConfig, StraightLineDirection, check_rays
 from planner.reactive import RmpPlanner
 from planner.rmp import soft_norm_h
-from planner.sweep import led_ranges, near_field_ranges, network_ranges, swept_sphere_ranges
+from planner.sweep import network_ranges, policy_ranges, swept_sphere_ranges
 from sim.config import RunConfig
 from sim.episodes import Episode
 from sim.eval.batch_torch import LaneNetwork
@@ -229,11 +229,7 @@ class NumpyPlan:
             swept = dist
         else:  # the policies keep the body and its margin clear
             swept = swept_batch(self.dirs, sensed, body.obstacle_radius_m, p.obstacle_cfg, rmax)
-        cutoff = min(p.obstacle_cfg.radius_m, rmax)
-        near = near_field_ranges(sensed, swept, body.near_field_m, cutoff)
-        damp = swept if body.brakes_on_swept else None
-        near = led_ranges(self.dirs, near, v, body.lead_s, cutoff)
-        damp = None if damp is None else led_ranges(self.dirs, damp, v, body.lead_s, cutoff)
+        near, damp = policy_ranges(self.dirs, sensed, swept, v, body, min(p.obstacle_cfg.radius_m, rmax))
         Af, A = obstacle_batch(self.dirs, near, v, p.obstacle_cfg, rmax, damp)
         y, series = self.directions(lanes, x, v, dist, goal, time_s)
         f_goal = goal_batch(x, v, goal, y, p.goal_cfg)
