@@ -2,7 +2,7 @@
 thirty-second session): paths a sphere of the body's radius could not have flown.
 
     python results/fidelity/grazes.py REF.csv CELL.csv[,DRAW.csv...] [REF.csv CELL.csv ...] \
-        [--radius-m 0.1] [--out FILE.md]
+        [--radius-m 0.1] [--contact] [--out FILE.md]
 
 REF is a bodiless point-mass cell (the paper rung), CELL a cell of the same planner and episodes
 with the body. A REF success grazes when its path came within ``--radius-m`` of a surface (its
@@ -14,6 +14,9 @@ episodes whose REF path does not graze, with its 95 % interval, episodes as unit
 the same cell under several noise draws, comma-separated: an episode is then lost (gained) if it
 fails (is solved) in some draw, and the differences are draw-averaged per episode
 (``draws.episode_deltas``).
+``--contact`` reads grazing from MuJoCo's contacts instead: a REF success grazes when the
+``radius`` rung beside it (``../radius/<planner>.csv``: the same point mass carrying the body's
+0.1 m collision sphere, so the same commands and path until the sphere touches) collided.
 The second is a decomposition of the first, not another target: a point mass that grazes might
 have found a body-wide line through the same gap, and one kept off the surfaces is the lever's own
 point-mass rung (``point+body...``).
@@ -45,14 +48,28 @@ def _delta(d: np.ndarray) -> str:
     return f"{mean:+.3f} [{mean - half:+.3f}, {mean + half:+.3f}]"
 
 
-def row(ref: Path, cells: list[Path], radius_m: float) -> str:
+def grazing(ref: Path, radius_m: float, contact: bool) -> set[int]:
+    """The episodes REF solved by grazing: its path within ``radius_m`` of a surface (the ESDF), or
+    with ``contact`` those in which the sibling ``radius`` rung's sphere touched (module doc)."""
+    rows = {int(r["episode"]): r for r in read_rows(ref)}
+    solved = {e for e, r in rows.items() if r["outcome"] == "success"}
+    if not contact:
+        return {e for e in solved if float(rows[e]["min_clearance_m"]) < radius_m}
+    body = ref.parent.parent / "radius" / ref.name
+    paired_files(body, ref)
+    touched = {int(r["episode"]) for r in read_rows(body) if r["outcome"] == "collision"}
+    if missing := solved - {int(r["episode"]) for r in read_rows(body)}:
+        raise ValueError(f"{body} lacks {len(missing)} of {ref}'s solved episodes")
+    return solved & touched
+
+
+def row(ref: Path, cells: list[Path], radius_m: float, contact: bool = False) -> str:
     """One reference's line of the table (module doc); ``cells``: one cell under its draws."""
     for cell in cells:
         paired_files(cell, ref)  # checks that both fly the same episodes
-    theirs = {int(r["episode"]): r for r in read_rows(ref)}
     base, draws = successes(ref), [successes(c) for c in cells]
     episodes = [e for e in base if all(e in c for c in draws)]
-    grazed = {e for e in episodes if base[e] and float(theirs[e]["min_clearance_m"]) < radius_m}
+    grazed = grazing(ref, radius_m, contact) & set(episodes)
     lost = {e for e in episodes if base[e] and not all(c[e] for c in draws)}
     gained = sum(not base[e] and any(c[e] for c in draws) for e in episodes)
     every = episode_deltas({e: float(base[e]) for e in episodes}, draws)
@@ -63,22 +80,25 @@ def row(ref: Path, cells: list[Path], radius_m: float) -> str:
             f"| {gained} | {_delta(every)} | {_delta(clear)} ({len(clear)}) |")
 
 
-def table(pairs: list[tuple[Path, list[Path]]], radius_m: float) -> str:
-    lines = [f"Grazing: the reference's path within {radius_m:g} m of a surface.\n", HEAD]
-    return "\n".join(lines + [row(ref, cell, radius_m) for ref, cell in pairs]) + "\n"
+def table(pairs: list[tuple[Path, list[Path]]], radius_m: float, contact: bool = False) -> str:
+    what = ("the radius rung's 0.1 m sphere touched on the reference's path (MuJoCo contact)" if contact
+            else f"the reference's path within {radius_m:g} m of a surface (ESDF)")
+    lines = [f"Grazing: {what}.\n", HEAD]
+    return "\n".join(lines + [row(ref, cell, radius_m, contact) for ref, cell in pairs]) + "\n"
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("files", type=Path, nargs="+", help="REF.csv CELL.csv pairs")
     ap.add_argument("--radius-m", type=float, default=0.1)
+    ap.add_argument("--contact", action="store_true", help="grazing from the radius rung's contacts")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     if len(args.files) % 2:
         ap.error("give REF.csv CELL.csv pairs")
     pairs = [(ref, [Path(c) for c in str(cells).split(",")])
              for ref, cells in zip(args.files[::2], args.files[1::2], strict=True)]
-    return emit(table(pairs, args.radius_m), args.out)
+    return emit(table(pairs, args.radius_m, args.contact), args.out)
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@
 # results/fidelity/grazes.py): on the three sb120 splits, the lever's own point mass (point+body...
 # +near6) and full realism (+near6, the thirtieth session's choice) of the baseline and
 # ffn_body64_hold, then the full-realism cells over their noise draws where there are any, at the
-# body's radius (0.1 m) and at half of it. No flights: reads the committed CSVs.
+# body's radius (0.1 m), by MuJoCo's contacts (the radius rung: the paper's point mass with the
+# body's collision sphere, flying the same path until it touches) and at half the radius. No
+# flights: reads the committed CSVs (the radius cells: the thirty-second section's command).
 #   usage: bash results/fidelity/grazes.sh   (-> results/fidelity/grazes.md)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -25,5 +27,6 @@ draws() {  # the cell of planner $1 (rung dir $2) on the confirmatory split's dr
 }
 draws baseline $B
 draws ffn_body64_hold $N
-{ python $F/grazes.py "${args[@]}"; echo; python $F/grazes.py "${args[@]}" --radius-m 0.05; } > $F/grazes.md
+{ python $F/grazes.py "${args[@]}"; echo; python $F/grazes.py "${args[@]}" --contact; echo
+  python $F/grazes.py "${args[@]}" --radius-m 0.05; } > $F/grazes.md
 cat $F/grazes.md
