@@ -465,6 +465,17 @@ def test_fidelity_cli_flies_pairs_and_reports(tmp_path, capsys):
     assert "| lidar |" not in capsys.readouterr().out   # what it prints: this run's cells
 
 
+def test_fidelity_cli_bad_override_writes_nothing(tmp_path, capsys):
+    """A bad ``--set`` value is a one-line error and exit 2, and no cell folder is left behind."""
+    out = tmp_path / "fid"
+    args = ["--world", "sphere_box:40", "--planners", "baseline", "--rungs", "paper,lidar", "--runs", "1",
+            "--max-steps", "20", "--jobs", "1", "--out", str(out), "--set", "planner.body.lead_s=-1"]
+    assert fidelity_main(args) == 2
+    err = capsys.readouterr().err
+    assert "lead_s must be finite and >= 0" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
 def test_batch_backend_refuses_what_only_the_loop_flies():
     from sim.configtree import ConfigError
     from sim.eval.batch import check_supported, fidelity_keys

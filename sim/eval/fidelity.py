@@ -65,12 +65,13 @@ def cell_csv(out: Path, rung: Rung, planner: str) -> Path:
 def run_cells(study: Study, rungs: list[Rung], planners: list[str], runs: int, out: Path,
               jobs: int) -> None:
     """Fly every (rung, planner) cell's episodes 0..runs-1 not yet in its CSV (cells where a lever
-    does not apply are skipped)."""
-    for rung in rungs:
-        for planner in (p for p in planners if lever_applies(rung, p)):
-            path = cell_csv(out, rung, planner)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            evaluate(cell_config(study, rung, planner), runs, path, jobs)
+    does not apply are skipped). Every cell's config resolves before anything is written, so that
+    a bad override leaves no folder behind."""
+    cells = [(cell_csv(out, rung, planner), cell_config(study, rung, planner))
+             for rung in rungs for planner in planners if lever_applies(rung, planner)]
+    for path, cfg in cells:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        evaluate(cfg, runs, path, jobs)
 
 
 def _float(rows: list[dict], key: str, stat=np.mean) -> float:
