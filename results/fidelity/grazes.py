@@ -48,6 +48,16 @@ def _delta(d: np.ndarray) -> str:
     return f"{mean:+.3f} [{mean - half:+.3f}, {mean + half:+.3f}]"
 
 
+def _body_cell(ref: Path) -> dict[int, dict]:
+    """The ``radius`` rung beside REF (module doc), by episode; it must hold REF's solved episodes."""
+    body = ref.parent.parent / "radius" / ref.name
+    paired_files(body, ref)
+    rows = {int(r["episode"]): r for r in read_rows(body)}
+    if missing := {e for e, ok in successes(ref).items() if ok} - rows.keys():
+        raise ValueError(f"{body} lacks {len(missing)} of {ref}'s solved episodes")
+    return rows
+
+
 def grazing(ref: Path, radius_m: float, contact: bool) -> set[int]:
     """The episodes REF solved by grazing: its path within ``radius_m`` of a surface (the ESDF), or
     with ``contact`` those in which the sibling ``radius`` rung's sphere touched (module doc)."""
@@ -55,12 +65,19 @@ def grazing(ref: Path, radius_m: float, contact: bool) -> set[int]:
     solved = {e for e, r in rows.items() if r["outcome"] == "success"}
     if not contact:
         return {e for e in solved if float(rows[e]["min_clearance_m"]) < radius_m}
-    body = ref.parent.parent / "radius" / ref.name
-    paired_files(body, ref)
-    touched = {int(r["episode"]) for r in read_rows(body) if r["outcome"] == "collision"}
-    if missing := solved - {int(r["episode"]) for r in read_rows(body)}:
-        raise ValueError(f"{body} lacks {len(missing)} of {ref}'s solved episodes")
-    return solved & touched
+    return {e for e, r in _body_cell(ref).items() if e in solved and r["outcome"] == "collision"}
+
+
+def same_path_line(ref: Path, radius_m: float) -> str:
+    """How many of REF's untouched successes the ``radius`` rung flies to the same outcome and step
+    count (the same path), and whether the ESDF's grazes lie within the contacts'."""
+    rows, body = {int(r["episode"]): r for r in read_rows(ref)}, _body_cell(ref)
+    touched = grazing(ref, radius_m, contact=True)
+    free = [e for e, r in rows.items() if r["outcome"] == "success" and e not in touched]
+    same = sum(body[e]["outcome"] == "success" and body[e]["steps"] == rows[e]["steps"] for e in free)
+    esdf = grazing(ref, radius_m, contact=False)
+    return (f"- {ref}: {same} of {len(free)} untouched successes the same outcome and steps on the radius "
+            f"rung; ESDF grazes {len(esdf)}, {len(esdf - touched)} of them not touched")
 
 
 def row(ref: Path, cells: list[Path], radius_m: float, contact: bool = False) -> str:
@@ -83,8 +100,10 @@ def row(ref: Path, cells: list[Path], radius_m: float, contact: bool = False) ->
 def table(pairs: list[tuple[Path, list[Path]]], radius_m: float, contact: bool = False) -> str:
     what = ("the radius rung's 0.1 m sphere touched on the reference's path (MuJoCo contact)" if contact
             else f"the reference's path within {radius_m:g} m of a surface (ESDF)")
-    lines = [f"Grazing: {what}.\n", HEAD]
-    return "\n".join(lines + [row(ref, cell, radius_m, contact) for ref, cell in pairs]) + "\n"
+    lines = [f"Grazing: {what}.\n", HEAD] + [row(ref, cell, radius_m, contact) for ref, cell in pairs]
+    if contact:
+        lines += ["", *dict.fromkeys(same_path_line(ref, radius_m) for ref, _ in pairs)]
+    return "\n".join(lines) + "\n"
 
 
 def main() -> int:
