@@ -19,10 +19,10 @@ for s in sb120 sb120_tune sb120_confirm; do
          "$F/$s/paper/ffn_body64_hold.csv" "$F/$s/$PN/ffn_body64_hold.csv"
          "$F/$s/paper/ffn_body64_hold.csv" "$F/$s/$N/ffn_body64_hold.csv")
 done
-draws() {  # the cell of planner $1 (rung dir $2) on the confirmatory split's draws 0-4 and the committed one's 0-2
+draws() {  # the cell of planner $1 (rung dir $2) on each split's draws 0-4 (committed 3-4: thirty-third session)
   local c=$1.csv conf comm
   conf="$C/$2/$c"; for d in 1 2 3 4; do [ -f "$C/draw$d/$2/$c" ] && conf+=",$C/draw$d/$2/$c"; done
-  comm="$F/sb120/$2/$c"; for d in 1 2; do [ -f "$W/draw$d/$2/$c" ] && comm+=",$W/draw$d/$2/$c"; done
+  comm="$F/sb120/$2/$c"; for d in 1 2 3 4; do [ -f "$W/draw$d/$2/$c" ] && comm+=",$W/draw$d/$2/$c"; done
   args+=("$C/paper/$c" "$conf" "$F/sb120/paper/$c" "$comm")
 }
 draws baseline $B

@@ -21,30 +21,36 @@
 #   OUT=runs/dag SEEDS=16 FLIGHTS=1536 JOBS=16 TRAIN_S=150 LR=3e-5 BATCH=1024 SAMPLES_PER_EPOCH=512000 THREADS=8 EVAL=1 RUNS=200
 # On the 2-core box the same command at a small scale (a smoke run):
 #   OUT=runs/dag SEEDS=1 FLIGHTS=8 TRAIN_S=60 SAMPLES_PER_EPOCH=4096
+# A later round (thirty-third session, results/fidelity/train/run_dagger_body2.sh): NAME names the
+# shipped weights, PLANNER the planner whose flights are recorded (DAgger: the previous round's),
+# RUNG its rung, INIT the checkpoint fine-tuned, OFFSET the rollout worlds' seed offset (round 1's
+# 5,000,000 and its 619 flights: seeds 5,100,000-5,100,618). Their defaults are round 1's.
 set -euo pipefail
 cd "$(dirname "$0")/../../.."
-run="${OUT:-runs/dag}"; jobs="${JOBS:-2}"
+run="${OUT:-runs/dag}"; jobs="${JOBS:-2}"; name="${NAME:-ffn_bodydag}"
+planner="${PLANNER:-ffn_body64_hold}"; rung="${RUNG:-full+body+predict+net}"
+init="${INIT:-planner/weights/ffn_body64.pt}"
 python -m training.dataset --out "$run/base" --seeds "${SEEDS:-1}" --kinds "sphere_box planes" \
   --samples-per-world 256 --inflation 0.1 --body-radius 0.1 --jobs "$jobs" --no-progress
-python -m training.onpolicy --out "$run/onpolicy" --planner ffn_body64_hold --rung full+body+predict+net \
-  --inflation 0.1 --kinds sphere_box planes --worlds "${FLIGHTS:-8}" --max-steps 1000 --offset 5000000 \
+python -m training.onpolicy --out "$run/onpolicy" --planner "$planner" --rung "$rung" \
+  --inflation 0.1 --kinds sphere_box planes --worlds "${FLIGHTS:-8}" --max-steps 1000 --offset "${OFFSET:-5000000}" \
   --jobs "$jobs" --no-progress
 timeout --signal=INT "${TRAIN_S:-600}" python -m training.train --model ffn --data "$run/base" "$run/onpolicy" \
-  --label geodesic --out "$run/ffn_bodydag.pt" --epochs 1000 --samples-per-epoch "${SAMPLES_PER_EPOCH:-65536}" \
+  --label geodesic --out "$run/$name.pt" --epochs 1000 --samples-per-epoch "${SAMPLES_PER_EPOCH:-65536}" \
   --val-samples 16384 --batch "${BATCH:-256}" --threads "${THREADS:-2}" --no-progress \
-  --init planner/weights/ffn_body64.pt --lr "${LR:-3e-5}" > "$run/ffn_bodydag.log" 2>&1 || true
-mkdir -p results/fidelity/train && cp "$run/ffn_bodydag.log.jsonl" results/fidelity/train/ffn_bodydag_geodesic.jsonl
-for d in base onpolicy; do for c in planner/weights/ffn_body64.pt "$run/ffn_bodydag.best.pt"; do  # each split alone
+  --init "$init" --lr "${LR:-3e-5}" > "$run/$name.log" 2>&1 || true
+mkdir -p results/fidelity/train && cp "$run/$name.log.jsonl" "results/fidelity/train/${name}_geodesic.jsonl"
+for d in base onpolicy; do for c in "$init" "$run/$name.best.pt"; do  # each split alone
   [ -f "$c" ] && python -m training.train --score "$c" --data "$run/$d" --label geodesic --no-progress \
     | sed "s|^{|{\"split\": \"$d\", |" >> "$run/scores.jsonl"
 done; done
-cp "$run/scores.jsonl" results/fidelity/train/ffn_bodydag_scores.jsonl
-if [ ! -f "$run/ffn_bodydag.best.pt" ]; then  # epoch 0 (ffn_body64 itself) was never beaten
-  echo "run_dagger_body: no epoch improved on ffn_body64's validation BCE; nothing shipped" >&2; exit 3
+cp "$run/scores.jsonl" "results/fidelity/train/${name}_scores.jsonl"
+if [ ! -f "$run/$name.best.pt" ]; then  # epoch 0 (INIT itself) was never beaten
+  echo "run_dagger_body: no epoch improved on $init's validation BCE; nothing shipped" >&2; exit 3
 fi
-python -m training.ship "$run/ffn_bodydag.best.pt" --out planner/weights/ffn_bodydag.pt
+python -m training.ship "$run/$name.best.pt" --out "planner/weights/$name.pt"
 if [ "${EVAL:-0}" = 1 ]; then
-  OMP_NUM_THREADS=1 python -m sim.fidelity --world sphere_box:120 --planners ffn_bodydag_hold \
+  OMP_NUM_THREADS=1 python -m sim.fidelity --world sphere_box:120 --planners "${name}_hold" \
     --rungs paper,point+body+net,full+body+predict+net --runs "${RUNS:-200}" --max-steps 1000 \
     --jobs "$jobs" --out "$run/eval"
 fi
