@@ -22,9 +22,7 @@
 # Each split's cells go to OUT/<split dir> beside its paper rung (sb120, sb120_tune, sb120_confirm).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-declare -A WORLD=([committed]=sphere_box:120 [tune]=sphere_box:120:1000 [confirm]=sphere_box:120:2000)
-declare -A SEED=([committed]=0 [tune]=1 [confirm]=2)
-declare -A DIR=([committed]=sb120 [tune]=sb120_tune [confirm]=sb120_confirm)
+source results/fidelity/splits.sh
 for split in ${SPLITS:-tune}; do
   common=(--world "${WORLD[$split]}" --seed "${SEED[$split]}" --runs "${RUNS:-200}" --max-steps 1000
           --jobs "${JOBS:-2}" --out "${OUT:-results/fidelity}/${DIR[$split]}")

@@ -25,9 +25,7 @@ cd "$(dirname "$0")/../../.."
 export NAME=ffn_bodydag2 PLANNER=ffn_bodydag_hold RUNG=full+body+predict+net+turn2+near6
 export INIT=planner/weights/ffn_bodydag.pt OFFSET=5010000 EVAL=0
 bash results/fidelity/train/run_dagger_body.sh
-declare -A WORLD=([committed]=sphere_box:120 [tune]=sphere_box:120:1000 [confirm]=sphere_box:120:2000)
-declare -A SEED=([committed]=0 [tune]=1 [confirm]=2)
-declare -A DIR=([committed]=sb120 [tune]=sb120_tune [confirm]=sb120_confirm)
+source results/fidelity/splits.sh
 fly() {  # split rungs
   OMP_NUM_THREADS=1 python -m sim.fidelity --world "${WORLD[$1]}" --seed "${SEED[$1]}" \
     --planners ffn_bodydag2_hold --rungs "$2" --runs "${RUNS:-200}" --max-steps 1000 \
