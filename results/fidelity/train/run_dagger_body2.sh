@@ -6,7 +6,8 @@
 # is used: ffn_bodydag_hold on that rung, in new training worlds (OFFSET 5,010,000: seeds from
 # 5,110,000, none of round 1's), with a fresh uniform body set (SEEDS per count), and fine-tunes
 # round 1's weights on both (round 1's on-policy shards stayed on the lent machine, so its states
-# enter through the initial weights only). Shipped as planner/weights/ffn_bodydag2.pt.
+# enter through the initial weights only). Shipped as planner/weights/ffn_bodydag2.pt if an epoch
+# beats round 1's weights (thirty-third session: none did, the script stopped at exit 3, nothing flew).
 #
 # Then ffn_bodydag2_hold is flown, 200 episodes a cell, on the three sb120 splits (tuning first):
 # its paper rung and full+body+predict+net+turn2+near6, then point+body+net+turn2+near6.
