@@ -3,7 +3,7 @@
 # (full+body+predict+near6 for the baseline, full+body+predict+net+turn2+near6 for the best
 # planner): for each split, tag and planner, the rung "<its near-field rung>+<tag>" at RUNS
 # episodes. Shared by results/fidelity/reexpress.sh (thirty-first session) and lead.sh
-# (thirty-second); their headers hold each lever's rule.
+# (thirty-second) and shape.sh (thirty-fourth); their headers hold each lever's rule.
 #   usage: TAGS="..." [SPLITS=tune] [PLANNERS="ffn_body64_hold baseline"] [RUNS=200] [JOBS=2]
 #          [OUT=results/fidelity] bash results/fidelity/near6_cells.sh
 # Each split's cells go to OUT/<split dir> beside its paper rung (sb120, sb120_tune, sb120_confirm).

@@ -32,7 +32,8 @@ obstacle policies keep N cm of tracking margin beyond the body (``BodyConfig.mar
 the guided goal direction turns at most N rad/s (``GoalConfig.turn_rate_max_radps``);
 ``+leadN``: the obstacle policies read the frame ahead along the planner's velocity by the
 vehicle's acceleration lag (``BodyConfig.lead_s``); ``+integral``: the quadrotor's position loop
-integrates its error (``ControllerGains.k_i_per_s3``);
+integrates its error (``ControllerGains.k_i_per_s3``); ``+shapeN``: the quadrotor's feed-forward
+acceleration leads the command by N/100 s (``QuadrotorConfig.ff_lead_s``, reference shaping);
 and the learned planners' ray memory (``planner.raymemory``), for the network's input only or,
 ``for_obstacles``, as the view every policy of the planner reads (the baseline included). The
 ``levered`` group flies the quadrotor ladder again with the body levers on every step
@@ -238,6 +239,20 @@ _BY_NAME = {r.name: r for r in LEVERS}
 LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the obstacle policies read {lead:.3f} s ahead "
                 "along the planner's velocity", _BY_NAME[base].overrides + (("planner.body.lead_s", lead),))
            for tag, lead in LEADS_S.items()
+           for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6")]
+
+# Reference shaping for the rotors' and the attitude loop's lag (``QuadrotorConfig.ff_lead_s``,
+# thirty-fourth session; issue 14 section 3's "reference shaping for the motor lag"): the
+# controller's feed-forward acceleration leads the planner's command by a first-order lead, so the
+# thrust turns to a new command about that much sooner; the reference's position and velocity,
+# and so the planner, are unchanged. The same two values as the lead above, the vehicle's lag and
+# half of it, written down before any cell was flown; chosen between on the tuning split. A point
+# mass has no feed-forward: its rungs stand as flown.
+SHAPES_S = {"shape8": 0.075, "shape15": 0.15}
+_BY_NAME = {r.name: r for r in LEVERS}
+LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the feed-forward acceleration leads by {lead:.3f} s",
+                _BY_NAME[base].overrides + (("vehicle.params.ff_lead_s", lead),))
+           for tag, lead in SHAPES_S.items()
            for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6")]
 
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration

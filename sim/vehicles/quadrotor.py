@@ -9,7 +9,11 @@ Each planner period the commanded acceleration ``a1`` and the previous one ``a0`
 reference: constant acceleration ``(a0 + a1)/2`` from the last reference state, which is exactly
 the paper's trapezoid (``trapezoid_at``), so the reference trajectory *is* the point-mass trajectory.
 The geometric SE(3) controller (``sim.vehicles.control``) runs at every physics substep on that
-reference with ``(a0 + a1)/2`` as feed-forward.
+reference with ``(a0 + a1)/2`` as feed-forward. With ``ff_lead_s`` > 0 (the fidelity study's
+reference-shaping lever) the feed-forward leads by that time constant, ``a_ff = a + lead da/dt``
+(a first-order lead ``1 + lead s``; ``da/dt`` is the change of the period's mean acceleration over one
+planner period), against the lag with which the attitude loop turns the thrust to a new command;
+the position and velocity reference stay the trapezoid's.
 
 With ``plan_from = "state"`` (the fidelity study's rung) the planner plans from the body's
 estimated state, and the reference restarts each period from what the planner planned from, so
@@ -78,6 +82,7 @@ class QuadrotorConfig:
     plan_from: str = later("reference")     # reference (the tracked trajectory) | state (the body's)
     state_blend_tau_s: float = later(0.5)   # plan_from state: time constant of the pull to the estimate
     accel_envelope: bool = later(False)     # the reference flies the command held to the thrust envelope
+    ff_lead_s: float = later(0.0)           # lead of the feed-forward acceleration (module doc); 0 = none
     gravity_mps2: float = 9.81         # MuJoCo default |gravity|
     yaw_rad: float = 0.0               # heading held by the controller
     gains: ControllerGains = field(default_factory=ControllerGains)
@@ -85,6 +90,8 @@ class QuadrotorConfig:
     def __post_init__(self) -> None:
         if self.plan_from not in ("reference", "state"):
             raise ValueError(f"plan_from must be 'reference' or 'state', got {self.plan_from!r}")
+        if self.ff_lead_s < 0:
+            raise ValueError(f"ff_lead_s must be >= 0, got {self.ff_lead_s}")
         if self.state_blend_tau_s < 0:
             raise ValueError(f"state_blend_tau_s must be >= 0, got {self.state_blend_tau_s}")
 
@@ -199,7 +206,7 @@ class Quadrotor:
             self.data.act[:] = hover
         mujoco.mj_forward(self.model, self.data)
         self._x_ref, self._v_ref = self.data.qpos[a:a + 3].copy(), np.zeros(3)
-        self._a_prev, self._t = np.zeros(3), 0.0
+        self._a_prev, self._a_mean_prev, self._t = np.zeros(3), np.zeros(3), 0.0
         self._a_int = np.zeros(3)  # the controller's integral term (ControllerGains.k_i_per_s3), m/s^2
         self.last_rotor_thrust_n = np.full(4, hover)
         self.wind = Wind(self.cfg.wind, rng)
@@ -236,11 +243,12 @@ class Quadrotor:
         if self.cfg.accel_envelope:
             a1 = self.envelope(a1)
         a_mean = 0.5 * (self._a_prev + a1)
+        a_ff = a_mean + (self.cfg.ff_lead_s / self.dt_s) * (a_mean - self._a_mean_prev)
         x0, v0, h = self._x_ref, self._v_ref, self.cfg.physics_dt_s
         collided = False
         for k in range(self.n_substeps):
             x_ref, v_ref = trapezoid_at(x0, v0, a_mean, k * h)
-            f = self._control(x_ref, v_ref, a_mean)
+            f = self._control(x_ref, v_ref, a_ff)
             self.data.ctrl[:] = f
             self.last_rotor_thrust_n = f
             self.data.xfrc_applied[self.body_id, :3] = self._aero_force()
@@ -251,7 +259,7 @@ class Quadrotor:
                 if self.first_contact_m is None:
                     self.first_contact_m = vehicle_contact_point(self.data, self._geoms)
         self._x_ref, self._v_ref = trapezoid_at(x0, v0, a_mean, self.dt_s)
-        self._a_prev = a1.copy()
+        self._a_prev, self._a_mean_prev = a1.copy(), a_mean
         self._t += self.dt_s
         self.wind.advance(self.dt_s)
         return self._state(collided)
