@@ -12,7 +12,7 @@ from planner.reactive import RmpPlanner, StraightLineDirection
 from planner.sweep import BodyConfig, led_ranges
 from scenes.halton import halton_directions
 from sim.config import resolve_config
-from sim.eval.rungs import LEADS_S, RUNGS
+from sim.eval.rungs import LEADS_S, RUNGS, SHAPES_S
 from tests.test_sweep import MISS
 from tests.test_sweep import _wall as _floor  # ranges from a point that far above a plane
 
@@ -62,17 +62,25 @@ def test_lead_pushes_between_the_present_and_the_predicted_point():
     assert _push(tau, 0.5, [0.0, 0.0, 1.0]) < _push(0.0, 0.5, [0.0, 0.0, 1.0])
 
 
-def test_lead_rungs_add_the_lead_to_the_near_field_rungs():
-    """Each lead rung is its near-field rung plus ``planner.body.lead_s`` (the hash changes); the
-    near-field rung itself has no lead, and a point mass's rungs none either."""
+@pytest.mark.parametrize(("values", "key"), [(LEADS_S, "planner.body.lead_s"),
+                                             (SHAPES_S, "vehicle.params.ff_lead_s")], ids=["lead", "shape"])
+def test_lever_rungs_add_their_value_to_the_near_field_rungs(values, key):
+    """Each lead rung (and each reference-shaping rung, ``tests/test_shape.py``) is its near-field
+    rung plus its one value under ``key`` (the hash changes); the near-field rung itself has 0
+    there, and no point-mass rung sets it."""
+    def value(cfg):
+        node = cfg
+        for part in key.split("."):
+            node = getattr(node, part)
+        return node
+
     for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6"):
         plain = resolve_config([("planner.name", "baseline"), *RUNGS[base].overrides])
-        assert plain.planner.body.lead_s == 0.0
-        for tag, lead in LEADS_S.items():
+        assert value(plain) == 0.0
+        for tag, v in values.items():
             cfg = resolve_config([("planner.name", "baseline"), *RUNGS[f"{base}+{tag}"].overrides])
-            assert cfg.planner.body.lead_s == lead and cfg.vehicle.dynamics == "quadrotor"
+            assert value(cfg) == v and cfg.vehicle.dynamics == "quadrotor"
             assert cfg.planner.body.near_field_m == plain.planner.body.near_field_m == 0.6
             assert cfg.identity_hash() != plain.identity_hash()
-    assert all(dict(r.overrides).get("planner.body.lead_s", 0.0) == 0.0 for r in RUNGS.values()
+    assert all(dict(r.overrides).get(key, 0.0) == 0.0 for r in RUNGS.values()
                if dict(r.overrides).get("vehicle.dynamics", "pointmass") == "pointmass")
-

@@ -9,8 +9,6 @@ import pytest
 
 from scenes.constants import PLANNER_DT_S
 from scenes.scene import load_scene
-from sim.config import resolve_config
-from sim.eval.rungs import RUNGS, SHAPES_S
 from sim.vehicles import PointMass, Quadrotor, QuadrotorConfig
 
 CENTER = np.array([5.0, 5.0, 5.0])
@@ -75,18 +73,3 @@ def test_lead_tracks_the_step_more_closely(empty):
 def test_negative_lead_is_refused():
     with pytest.raises(ValueError, match="ff_lead_s"):
         QuadrotorConfig(ff_lead_s=-0.01)
-
-
-def test_shape_rungs_add_the_lead_to_the_near_field_rungs():
-    """Each shape rung is its near-field rung plus ``vehicle.params.ff_lead_s`` (the hash changes);
-    no point-mass rung carries one."""
-    for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6"):
-        plain = resolve_config([("planner.name", "baseline"), *RUNGS[base].overrides])
-        assert plain.vehicle.params.ff_lead_s == 0.0
-        for tag, lead in SHAPES_S.items():
-            cfg = resolve_config([("planner.name", "baseline"), *RUNGS[f"{base}+{tag}"].overrides])
-            assert cfg.vehicle.params.ff_lead_s == lead and cfg.vehicle.dynamics == "quadrotor"
-            assert cfg.planner.body.near_field_m == plain.planner.body.near_field_m == 0.6
-            assert cfg.identity_hash() != plain.identity_hash()
-    assert all("vehicle.params.ff_lead_s" not in dict(r.overrides) for r in RUNGS.values()
-               if dict(r.overrides).get("vehicle.dynamics", "pointmass") == "pointmass")
