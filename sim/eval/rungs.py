@@ -254,6 +254,12 @@ LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the feed-forward accelera
                 _BY_NAME[base].overrides + (("vehicle.params.ff_lead_s", lead),))
            for tag, lead in SHAPES_S.items()
            for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6")]
+# ... and the adopted value on the full-realism rungs the scans and fr079 fly without the near field
+# (the baseline's and the default planner's, twenty-sixth and twenty-ninth sessions).
+LEVERS += [Rung(f"{base}+shape8", "lever", f"as {base}, the feed-forward acceleration leads by "
+                f"{SHAPES_S['shape8']:.3f} s",
+                _BY_NAME[base].overrides + (("vehicle.params.ff_lead_s", SHAPES_S["shape8"]),))
+           for base in ("full+body+predict", "full+body+predict+net+turn2")]
 
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration
 # space, and latency compensation once there is latency): what each step of realism costs the
