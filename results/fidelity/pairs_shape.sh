@@ -4,7 +4,8 @@
 # bodiless paper rung, its own point mass with the same levers and its near-field cell without the
 # shaping -> <split>/pairs_shape.md; then the best planner's and the baseline's shaped cells over
 # the draws flown (draw 0 and draws_near.sh's TAG=shape8 draws 1-4), pooled over the two splits not
-# used to choose -> results/fidelity/draws_pooled_shape.md. No flights: reads the committed CSVs.
+# used to choose -> results/fidelity/draws_pooled_shape.md; and the held-out scans (below). No
+# flights: reads the committed CSVs.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 F=results/fidelity; P=$F/pairs.py
@@ -35,3 +36,13 @@ pooled() {  # planner, rung dir, reference rung dir
   for ref in paper $R; do
     echo "## baseline, ${B}_plus_shape8 against $ref"; echo; pooled baseline ${B}_plus_shape8 $ref; echo; done; } > $F/draws_pooled_shape.md
 grep "pooled\|^##" $F/draws_pooled_shape.md
+# The held-out scans (100 paired): the default planner and the baseline on their scan rungs with the
+# adopted value, against their paper rungs and the same rungs without it -> <world>/pairs_shape.md
+SD=full_plus_body_plus_predict_plus_net_plus_turn2; SB=full_plus_body_plus_predict
+for w in sun3d bundlefusion_apt0; do
+  S=results/fidelity/$w
+  { python $P $S/paper/ffn_bmix_hold.csv $S/${SD}_plus_shape8/ffn_bmix_hold.csv
+    python $P $S/$SD/ffn_bmix_hold.csv $S/${SD}_plus_shape8/ffn_bmix_hold.csv | tail -1
+    python $P $S/paper/baseline.csv $S/${SB}_plus_shape8/baseline.csv | tail -1
+    python $P $S/$SB/baseline.csv $S/${SB}_plus_shape8/baseline.csv | tail -1; } > $S/pairs_shape.md
+done
