@@ -33,7 +33,7 @@ the guided goal direction turns at most N rad/s (``GoalConfig.turn_rate_max_radp
 ``+leadN``: the obstacle policies read the frame ahead along the planner's velocity by the
 vehicle's acceleration lag (``BodyConfig.lead_s``); ``+integral``: the quadrotor's position loop
 integrates its error (``ControllerGains.k_i_per_s3``); ``+shapeN``: the quadrotor's feed-forward
-acceleration leads the command by N/100 s (``QuadrotorConfig.ff_lead_s``, reference shaping);
+acceleration leads the command by 0.075 or 0.15 s (``QuadrotorConfig.ff_lead_s``, reference shaping);
 and the learned planners' ray memory (``planner.raymemory``), for the network's input only or,
 ``for_obstacles``, as the view every policy of the planner reads (the baseline included). The
 ``levered`` group flies the quadrotor ladder again with the body levers on every step
@@ -248,18 +248,18 @@ LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the obstacle policies rea
 # and so the planner, are unchanged. The same two values as the lead above, the vehicle's lag and
 # half of it, written down before any cell was flown; chosen between on the tuning split. A point
 # mass has no feed-forward: its rungs stand as flown.
+# Both values are flown on the two near-field rungs; the adopted one (shape8) also on the scans'
+# full-realism rungs without the near field (the baseline's and the default planner's, twenty-sixth
+# and twenty-ninth sessions).
 SHAPES_S = {"shape8": 0.075, "shape15": 0.15}
-_BY_NAME = {r.name: r for r in LEVERS}
-LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the feed-forward acceleration leads by {lead:.3f} s",
-                _BY_NAME[base].overrides + (("vehicle.params.ff_lead_s", lead),))
-           for tag, lead in SHAPES_S.items()
+_SHAPED = [(base, tag) for tag in SHAPES_S
            for base in ("full+body+predict+near6", "full+body+predict+net+turn2+near6")]
-# ... and the adopted value on the full-realism rungs the scans and fr079 fly without the near field
-# (the baseline's and the default planner's, twenty-sixth and twenty-ninth sessions).
-LEVERS += [Rung(f"{base}+shape8", "lever", f"as {base}, the feed-forward acceleration leads by "
-                f"{SHAPES_S['shape8']:.3f} s",
-                _BY_NAME[base].overrides + (("vehicle.params.ff_lead_s", SHAPES_S["shape8"]),))
-           for base in ("full+body+predict", "full+body+predict+net+turn2")]
+_SHAPED += [(base, "shape8") for base in ("full+body+predict", "full+body+predict+net+turn2")]
+_BY_NAME = {r.name: r for r in LEVERS}
+LEVERS += [Rung(f"{base}+{tag}", "lever", f"as {base}, the feed-forward acceleration leads by "
+                f"{SHAPES_S[tag]:.3f} s",
+                _BY_NAME[base].overrides + (("vehicle.params.ff_lead_s", SHAPES_S[tag]),))
+           for base, tag in _SHAPED]
 
 # The quadrotor ladder again with the best planner's levers (body, network on its configuration
 # space, and latency compensation once there is latency): what each step of realism costs the
